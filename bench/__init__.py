@@ -1,0 +1,1 @@
+"""Benchmarks: speed measured against named peers, side by side in one process."""

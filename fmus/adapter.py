@@ -1,0 +1,49 @@
+"""The contract between an FMU shell and a model: the only calls an FMU makes into models/."""
+from __future__ import annotations
+
+from typing import Any, ClassVar
+
+import numpy as np
+
+from interfaces.ports import Component
+
+Values = dict[str, np.ndarray]
+"""Port name -> value. Real/Integer/Boolean ports are 1-D numpy arrays of the port's size (a scalar port
+has shape (1,)); String ports are plain str. Outputs are written in place: `y["p_H_B"][:] = ...`."""
+
+
+class ParameterError(ValueError):
+    """A parameter value the model refuses; the FMU reports it at initialization, naming the parameter."""
+
+    def __init__(self, parameter: str, message: str):
+        super().__init__(f"parameter {parameter}: {message}")
+        self.parameter = parameter
+
+
+class ModelAdapter:
+    """Maps one component's ports to a model. Subclasses set `component` and implement the methods.
+
+    Calling sequence (from the FMU shell):
+      adapter = Cls(params)          # params: parameter port name -> value; raise ParameterError if bad
+      adapter.initialize(t0, u, y)   # compute the outputs at t0 from the initial state and inputs
+      adapter.step(t, h, u, y)       # advance from t to t+h with inputs u held, write outputs at t+h
+      adapter.get_state() / adapter.set_state(s)   # JSON-able snapshot of everything that evolves
+    """
+
+    component: ClassVar[Component]
+
+    def __init__(self, params: dict[str, Any]):
+        self.params = params
+
+    def initialize(self, t0: float, u: Values, y: Values) -> None:
+        raise NotImplementedError
+
+    def step(self, t: float, h: float, u: Values, y: Values) -> None:
+        raise NotImplementedError
+
+    def get_state(self) -> Any:
+        """A JSON-serialisable snapshot; default: no state beyond the ports."""
+        return None
+
+    def set_state(self, state: Any) -> None:
+        pass

@@ -1,0 +1,1 @@
+"""The generic co-simulation master: FMU slaves over fmpy, system structure, algorithms, execution, observers, CLI."""

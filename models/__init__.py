@@ -1,0 +1,1 @@
+"""Physics and control as plain Python, no FMI: orbit, chaser, target, control, devices."""

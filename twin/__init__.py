@@ -1,0 +1,1 @@
+"""The digital twin of the lab: scene, kinematics, collision checks, lighting, replay, reports."""
