@@ -1,0 +1,414 @@
+"""The FMU adapter ("slave"): loads any FMI 2.0/3.0 FMU with fmpy and drives it through the standard's calling sequence."""
+from __future__ import annotations
+
+import ctypes
+import shutil
+import tempfile
+import zipfile
+from ctypes import POINTER, byref, c_bool, c_double, c_int32, c_uint32, c_void_p
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from master.errors import HilsError, closest
+
+STATUS = ["ok", "warning", "discard", "error", "fatal", "pending"]
+
+# logical type -> (numpy dtype kind per FMI version), used to group variables for batched access
+_KIND2 = {"Real": "f8", "Integer": "i4", "Enumeration": "i4", "Boolean": "i4", "String": "str"}
+_KIND3 = {"Float64": "f8", "Float32": "f4", "Int8": "i1", "UInt8": "u1", "Int16": "i2", "UInt16": "u2",
+          "Int32": "i4", "UInt32": "u4", "Int64": "i8", "UInt64": "u8", "Enumeration": "i8",
+          "Boolean": "b1", "String": "str", "Binary": "bin", "Clock": "clock"}
+_LOGICAL = {"Real": "Real", "Float64": "Real", "Float32": "Real", "Integer": "Integer", "Enumeration": "Integer",
+            "Int8": "Integer", "UInt8": "Integer", "Int16": "Integer", "UInt16": "Integer", "Int32": "Integer",
+            "UInt32": "Integer", "Int64": "Integer", "UInt64": "Integer", "Boolean": "Boolean", "String": "String",
+            "Binary": "Binary", "Clock": "Clock"}
+# FMI function suffix per kind
+_FN2 = {"f8": "Real", "i4": None, "str": "String"}  # i4 resolved per variable type (Integer or Boolean)
+_FN3 = {"f8": "Float64", "f4": "Float32", "i1": "Int8", "u1": "UInt8", "i2": "Int16", "u2": "UInt16",
+        "i4": "Int32", "u4": "UInt32", "i8": "Int64", "u8": "UInt64", "b1": "Boolean", "str": "String"}
+_CTYPE = {"f8": ctypes.c_double, "f4": ctypes.c_float, "i1": ctypes.c_int8, "u1": ctypes.c_uint8,
+          "i2": ctypes.c_int16, "u2": ctypes.c_uint16, "i4": ctypes.c_int32, "u4": ctypes.c_uint32,
+          "i8": ctypes.c_int64, "u8": ctypes.c_uint64, "b1": ctypes.c_bool}
+NP_DTYPE = {"f8": np.float64, "f4": np.float32, "i1": np.int8, "u1": np.uint8, "i2": np.int16, "u2": np.uint16,
+            "i4": np.int32, "u4": np.uint32, "i8": np.int64, "u8": np.uint64, "b1": np.bool_}
+
+
+def logical_type(var) -> str:
+    """Real, Integer, Boolean or String, whatever the FMI version calls it."""
+    return _LOGICAL.get(var.type, var.type)
+
+
+def read_fmu(path: str | Path, component: str | None = None):
+    """Read and validate an FMU's model description; every failure is a HilsError naming the file."""
+    from fmpy import read_model_description
+
+    path = Path(path)
+    if not path.exists():
+        raise HilsError("no such FMU file", file=str(path), component=component)
+    if path.is_file() and not zipfile.is_zipfile(path):
+        raise HilsError("not a zip archive, the FMU is corrupt", file=str(path), component=component)
+    try:
+        if path.is_file():
+            with zipfile.ZipFile(path) as zf:
+                bad = zf.testzip()
+                if bad is not None:
+                    raise HilsError(f"corrupt zip entry {bad}", file=str(path), component=component)
+                if "modelDescription.xml" not in zf.namelist():
+                    raise HilsError("no modelDescription.xml in the archive", file=str(path), component=component)
+        md = read_model_description(str(path), validate=True)
+    except HilsError:
+        raise
+    except zipfile.BadZipFile as e:
+        raise HilsError(f"corrupt zip archive: {e}", file=str(path), component=component) from e
+    except Exception as e:  # fmpy raises ValidationError or plain exceptions for invalid XML
+        problems = getattr(e, "problems", None)
+        detail = "; ".join(problems[:3]) if problems else str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+        raise HilsError(f"invalid model description: {detail}", file=str(path), component=component) from e
+    return md
+
+
+def binary_path(md, unzipdir: Path, interface) -> tuple[Path, str]:
+    """The shared library this platform needs, and the platform folder name."""
+    import fmpy
+
+    if md.fmiVersion.startswith("3"):
+        plat = fmpy.platform_tuple
+    else:
+        plat = fmpy.platform
+    return unzipdir / "binaries" / plat / f"{interface.modelIdentifier}{fmpy.sharedLibraryExtension}", plat
+
+
+class Slave:
+    """One FMU instance. Slow, explicit calls for set-up; `reader`/`writer`/`stepper` give the batched fast path."""
+
+    def __init__(self, path: str | Path, name: str, *, interface: str | None = None):
+        self.path = Path(path)
+        self.name = name
+        self.md = read_fmu(self.path, name)
+        self.version = int(self.md.fmiVersion.split(".")[0])
+        if self.version not in (2, 3):
+            raise HilsError(f"FMI {self.md.fmiVersion} is not supported (FMI 2.0 and 3.0 are)", file=str(path),
+                            component=name)
+        if interface is None:
+            interface = "cs" if self.md.coSimulation is not None else "me"
+        if interface == "cs" and self.md.coSimulation is None:
+            raise HilsError("the FMU has no co-simulation interface", file=str(path), component=name)
+        if interface == "me" and self.md.modelExchange is None:
+            raise HilsError("the FMU has neither a co-simulation nor a model-exchange interface", file=str(path),
+                            component=name)
+        self.interface = interface
+        self.iface = self.md.coSimulation if interface == "cs" else self.md.modelExchange
+        self.vars = {v.name: v for v in self.md.modelVariables}
+        self.messages: list[tuple[str, str]] = []  # (status, message) logged by the FMU
+        self.phase = "loaded"
+        self._tmp = Path(tempfile.mkdtemp(prefix=f"hils_{name}_"))
+        try:
+            if self.path.is_dir():
+                self.unzipdir = self.path
+            else:
+                from fmpy import extract
+
+                names = zipfile.ZipFile(self.path).namelist()
+                outside = [n for n in names if n.startswith("/") or ".." in Path(n).parts]
+                if outside:
+                    raise HilsError(f"archive entry {outside[0]} points outside the FMU", file=str(path),
+                                    component=name)
+                self.unzipdir = Path(extract(str(self.path), unzipdir=self._tmp))
+            lib, plat = binary_path(self.md, self.unzipdir, self.iface)
+            if not lib.exists():
+                have = sorted(p.name for p in (self.unzipdir / "binaries").glob("*")) if (
+                    self.unzipdir / "binaries").exists() else []
+                raise HilsError(f"no binary for platform {plat} (the FMU has: {', '.join(have) or 'none'})",
+                                file=str(path), component=name)
+            self.fmu = self._make_fmu()
+        except BaseException:
+            shutil.rmtree(self._tmp, ignore_errors=True)
+            raise
+
+    # ------------------------------------------------------------------ set-up
+    def _make_fmu(self):
+        kw = dict(guid=self.md.guid, unzipDirectory=str(self.unzipdir), modelIdentifier=self.iface.modelIdentifier,
+                  instanceName=self.name)
+        try:
+            if self.version == 2:
+                from fmpy.fmi2 import FMU2Model, FMU2Slave
+
+                return (FMU2Slave if self.interface == "cs" else FMU2Model)(**kw)
+            from fmpy.fmi3 import FMU3Model, FMU3Slave
+
+            return (FMU3Slave if self.interface == "cs" else FMU3Model)(**kw)
+        except OSError as e:
+            raise HilsError(f"cannot load the FMU's binary: {e}", file=str(self.path), component=self.name) from e
+
+    def variable(self, name: str):
+        try:
+            return self.vars[name]
+        except KeyError:
+            raise HilsError("unknown variable", file=str(self.path), component=self.name, variable=name,
+                            hint=closest(name, self.vars)) from None
+
+    def kind(self, var) -> str:
+        """The numpy dtype code used to batch this variable's values ('f8', 'i4', 'b1', 'str', ...)."""
+        table = _KIND2 if self.version == 2 else _KIND3
+        return table.get(var.type, "str")
+
+    def _log(self, status: int, message: str) -> None:
+        self.messages.append((STATUS[status] if 0 <= status < len(STATUS) else str(status), message))
+        del self.messages[:-50]
+
+    def last_error_message(self) -> str:
+        for status, msg in reversed(self.messages):
+            if status in ("error", "fatal", "discard", "warning"):
+                return msg.strip()
+        return ""
+
+    def instantiate(self) -> None:
+        try:
+            if self.version == 2:
+                from fmpy import calloc, free
+                from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+
+                def logger(env, instance, status, category, message):
+                    self._log(status, message.decode("utf-8", "replace") if message else "")
+
+                cb = fmi2CallbackFunctions()
+                cb.logger = fmi2CallbackLoggerTYPE(logger)
+                cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+                cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+                try:
+                    from fmpy.logging import addLoggerProxy
+
+                    addLoggerProxy(byref(cb))
+                except Exception:  # the proxy only formats varargs; messages stay readable without it
+                    pass
+                self._callbacks = cb
+                self.fmu.instantiate(callbacks=cb, loggingOn=False)
+            else:
+                def log3(env, status, category, message):
+                    self._log(status, message.decode("utf-8", "replace") if message else "")
+
+                if self.interface == "cs":
+                    self.fmu.instantiate(logMessage=log3)
+                else:
+                    self.fmu.instantiate(logMessage=log3)
+        except Exception as e:
+            raise self.failure("instantiation failed", e) from e
+        self.phase = "instantiated"
+
+    def failure(self, what: str, exc: BaseException | None = None, time: float | None = None,
+                variable: str | None = None) -> HilsError:
+        """A HilsError for a failed FMU call, carrying the FMU's own last log message."""
+        detail = self.last_error_message()
+        if exc is not None and not detail:
+            detail = str(exc)
+        text = what + (f": {detail}" if detail else "")
+        return HilsError(text, file=str(self.path), component=self.name, variable=variable, time=time)
+
+    def _setter(self, var) -> Callable[[list, list], Any]:
+        t = var.type
+        f = self.fmu
+        if self.version == 2:
+            return {"Real": f.setReal, "Integer": f.setInteger, "Enumeration": f.setInteger,
+                    "Boolean": f.setBoolean, "String": f.setString}[t]
+        return getattr(f, "set" + (_FN3[self.kind(var)]))
+
+    def _getter(self, var) -> Callable[[list], list]:
+        t = var.type
+        f = self.fmu
+        if self.version == 2:
+            return {"Real": f.getReal, "Integer": f.getInteger, "Enumeration": f.getInteger,
+                    "Boolean": f.getBoolean, "String": f.getString}[t]
+        return getattr(f, "get" + (_FN3[self.kind(var)]))
+
+    def coerce(self, var, value: Any) -> Any:
+        """A value of the Python type the variable's FMI type needs, or a HilsError naming it."""
+        lt = logical_type(var)
+        try:
+            if lt == "Real":
+                return float(value)
+            if lt == "Integer":
+                if isinstance(value, str):
+                    value = float(value)
+                if float(value) != int(float(value)):
+                    raise ValueError("not a whole number")
+                return int(float(value))
+            if lt == "Boolean":
+                if isinstance(value, str):
+                    low = value.strip().lower()
+                    if low in ("true", "1"):
+                        return True
+                    if low in ("false", "0"):
+                        return False
+                    raise ValueError("not a Boolean")
+                return bool(value)
+            if lt == "String":
+                return str(value)
+        except (TypeError, ValueError) as e:
+            raise HilsError(f"value {value!r} does not fit type {var.type}: {e}", file=str(self.path),
+                            component=self.name, variable=var.name) from None
+        raise HilsError(f"type {var.type} cannot be set", file=str(self.path), component=self.name,
+                        variable=var.name)
+
+    def set_value(self, name: str, value: Any, time: float | None = None) -> None:
+        var = self.variable(name)
+        v = self.coerce(var, value)
+        try:
+            self._setter(var)([var.valueReference], [v])
+        except Exception as e:
+            raise self.failure(f"setting the value {value!r} was refused", e, time=time, variable=name) from e
+
+    def get_value(self, name: str) -> Any:
+        var = self.variable(name)
+        try:
+            return self._getter(var)([var.valueReference])[0]
+        except Exception as e:
+            raise self.failure("reading the value failed", e, variable=name) from e
+
+    def enter_initialization(self, start: float, stop: float | None, tolerance: float | None = None) -> None:
+        try:
+            if self.version == 2:
+                self.fmu.setupExperiment(tolerance=tolerance, startTime=start, stopTime=stop)
+                self.fmu.enterInitializationMode()
+            else:
+                self.fmu.enterInitializationMode(tolerance=tolerance, startTime=start, stopTime=stop)
+        except Exception as e:
+            raise self.failure("initialization refused", e, time=start) from e
+        self.phase = "initialization"
+
+    def exit_initialization(self, start: float) -> None:
+        try:
+            self.fmu.exitInitializationMode()
+        except Exception as e:
+            raise self.failure("leaving initialization mode failed", e, time=start) from e
+        self.phase = "stepping"
+
+    def do_step(self, t: float, h: float) -> None:
+        """Slow-path step (the fast path uses `stepper`)."""
+        self.stepper()(t, h)
+
+    def close(self) -> None:
+        """Terminate (if initialized) and free: always safe, also after an error; removes the unpacked copy."""
+        try:
+            if self.phase in ("initialization", "stepping"):
+                try:
+                    self.fmu.terminate()
+                except Exception:
+                    pass
+                self.phase = "terminated"
+            if self.phase in ("instantiated", "terminated"):
+                try:
+                    self.fmu.freeInstance()
+                except Exception:
+                    pass
+            elif self.phase == "loaded":
+                try:
+                    self.fmu.freeLibrary()
+                except Exception:
+                    pass
+            self.phase = "freed"
+        finally:
+            shutil.rmtree(self._tmp, ignore_errors=True)
+
+    # ------------------------------------------------------------------ state
+    @property
+    def can_get_set_state(self) -> bool:
+        return bool(getattr(self.iface, "canGetAndSetFMUstate", False))
+
+    def get_state(self):
+        try:
+            return self.fmu.getFMUState() if self.version == 3 else self.fmu.getFMUstate()
+        except Exception as e:
+            raise self.failure("getting the FMU state failed", e) from e
+
+    def set_state(self, state) -> None:
+        try:
+            self.fmu.setFMUState(state) if self.version == 3 else self.fmu.setFMUstate(state)
+        except Exception as e:
+            raise self.failure("restoring the FMU state failed", e) from e
+
+    def free_state(self, state) -> None:
+        try:
+            self.fmu.freeFMUState(state) if self.version == 3 else self.fmu.freeFMUstate(state)
+        except Exception:
+            pass
+
+    # ------------------------------------------------------------------ fast path
+    def _raw(self, fname: str):
+        return self.fmu._functions[fname]
+
+    def _fn_name(self, direction: str, kind: str, var=None) -> str:
+        if self.version == 2:
+            if kind == "i4":
+                suffix = "Boolean" if var is not None and var.type == "Boolean" else "Integer"
+            else:
+                suffix = _FN2[kind]
+            return f"fmi2{direction}{suffix}"
+        return f"fmi3{direction}{_FN3[kind]}"
+
+    def _batch(self, direction: str, kind: str, vrs: list[int], array: np.ndarray, sample_var=None):
+        """One batched get/set call over `vrs` into/from `array` (a numpy array of the kind's dtype)."""
+        n = len(vrs)
+        vr = (c_uint32 * n)(*vrs)
+        ptr = array.ctypes.data_as(POINTER(_CTYPE[kind]))
+        fn = self._raw(self._fn_name(direction, kind, sample_var))
+        comp = self.fmu.component
+        fail = self._fail_batch
+        if self.version == 2:
+            def call():
+                st = fn(comp, vr, n, ptr)
+                if st > 1:
+                    fail(direction, st, vrs)
+        else:
+            def call():
+                st = fn(comp, vr, n, ptr, n)
+                if st > 1:
+                    fail(direction, st, vrs)
+        call.array = array  # keep the buffer alive
+        return call
+
+    def _fail_batch(self, direction: str, status: int, vrs: list[int]):
+        names = {v.valueReference: v.name for v in self.md.modelVariables}
+        var = names.get(vrs[0]) if len(vrs) == 1 else None
+        raise self.failure(f"{direction} of {len(vrs)} value(s) returned {STATUS[status]}", variable=var)
+
+    def reader(self, kind: str, vrs: list[int], array: np.ndarray, sample_var=None) -> Callable[[], None]:
+        """A callable that fills `array` from the FMU in one batched call."""
+        return self._batch("Get", kind, vrs, array, sample_var)
+
+    def writer(self, kind: str, vrs: list[int], array: np.ndarray, sample_var=None) -> Callable[[], None]:
+        """A callable that sends `array` to the FMU in one batched call."""
+        return self._batch("Set", kind, vrs, array, sample_var)
+
+    def stepper(self) -> Callable[[float, float], None]:
+        """A callable doing one doStep(t, h); raises a HilsError on discard, error or fatal."""
+        if self.interface == "me":
+            from master.me_wrapper import ModelExchangeStepper
+
+            if not hasattr(self, "_me"):
+                self._me = ModelExchangeStepper(self)
+            return self._me.step
+        comp = self.fmu.component
+        failure = self.failure
+        if self.version == 2:
+            fn = self._raw("fmi2DoStep")
+            fn.argtypes = [c_void_p, c_double, c_double, c_int32]
+
+            def step(t, h):
+                st = fn(comp, t, h, 1)
+                if st > 1:
+                    raise failure(f"doStep returned {STATUS[st]}", time=t)
+        else:
+            fn = self._raw("fmi3DoStep")
+            ev, term, early, last = c_bool(), c_bool(), c_bool(), c_double()
+            args = (byref(ev), byref(term), byref(early), byref(last))
+
+            def step(t, h):
+                st = fn(comp, t, h, True, *args)
+                if st > 1:
+                    raise failure(f"doStep returned {STATUS[st]}", time=t)
+                if term.value:
+                    raise failure("the FMU asked to terminate the simulation", time=t)
+        return step
