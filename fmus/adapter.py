@@ -24,7 +24,8 @@ class ModelAdapter:
     """Maps one component's ports to a model. Subclasses set `component` and implement the methods.
 
     Calling sequence (from the FMU shell):
-      adapter = Cls(params)          # params: parameter port name -> value; raise ParameterError if bad
+      adapter = Cls(params)          # params: parameter port name -> value (a Python scalar for a size-1 port,
+                                     # a 1-D numpy array for a vector port, str for String); raise ParameterError
       adapter.initialize(t0, u, y)   # compute the outputs at t0 from the initial state and inputs
       adapter.step(t, h, u, y)       # advance from t to t+h with inputs u held, write outputs at t+h
       adapter.get_state() / adapter.set_state(s)   # JSON-able snapshot of everything that evolves

@@ -64,6 +64,14 @@ class Port:
             return v if isinstance(v, list) else [v]
         return [s] * self.size if self.size > 1 else [s]
 
+    def element_units(self) -> list[str]:
+        """One unit per scalar; 'N, N m' on a 6-vector means N for the first three elements, N m for the rest."""
+        parts = [u.strip() for u in self.unit.split(",")] if self.unit else [""]
+        if self.size % len(parts):
+            raise ValueError(f"port {self.name}: {len(parts)} unit groups do not divide size {self.size}")
+        n = self.size // len(parts)
+        return [u for u in parts for _ in range(n)]
+
     def scalar_names(self) -> list[str]:
         """FMI 2 structured names, arrays indexed from 1."""
         if self.size == 1:

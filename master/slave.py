@@ -101,7 +101,8 @@ class Slave:
         self.interface = interface
         self.iface = self.md.coSimulation if interface == "cs" else self.md.modelExchange
         self.vars = {v.name: v for v in self.md.modelVariables}
-        self.messages: list[tuple[str, str]] = []  # (status, message) logged by the FMU
+        self.messages: list[tuple[str, str]] = []  # the last 50 (status, message) logged by the FMU
+        self.message_count = 0
         self.phase = "loaded"
         self._tmp = Path(tempfile.mkdtemp(prefix=f"hils_{name}_"))
         try:
@@ -156,6 +157,7 @@ class Slave:
 
     def _log(self, status: int, message: str) -> None:
         self.messages.append((STATUS[status] if 0 <= status < len(STATUS) else str(status), message))
+        self.message_count += 1
         del self.messages[:-50]
 
     def last_error_message(self) -> str:
@@ -185,7 +187,7 @@ class Slave:
                 except Exception:  # the proxy only formats varargs; messages stay readable without it
                     pass
                 self._callbacks = cb
-                self.fmu.instantiate(callbacks=cb, loggingOn=False)
+                self.fmu.instantiate(callbacks=cb, loggingOn=True)
             else:
                 def log3(env, status, category, message):
                     self._log(status, message.decode("utf-8", "replace") if message else "")
@@ -279,11 +281,18 @@ class Slave:
         self.phase = "initialization"
 
     def exit_initialization(self, start: float) -> None:
+        seen = self.message_count
         try:
             self.fmu.exitInitializationMode()
         except Exception as e:
             raise self.failure("leaving initialization mode failed", e, time=start) from e
         self.phase = "stepping"
+        # an FMU that logs an error while initializing has failed, whatever status it returned
+        new = self.messages[len(self.messages) - min(self.message_count - seen, len(self.messages)):]
+        errors = [m for st, m in new if st in ("error", "fatal")]
+        if errors:
+            raise HilsError(f"initialization refused: {errors[-1].strip()}", file=str(self.path), component=self.name,
+                            time=start)
 
     def do_step(self, t: float, h: float) -> None:
         """Slow-path step (the fast path uses `stepper`)."""

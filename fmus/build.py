@@ -1,0 +1,165 @@
+"""Builds every project FMU with pythonfmu into fmus/dist/, then completes its model description (units, structure)."""
+from __future__ import annotations
+
+import hashlib
+import importlib
+import shutil
+import tempfile
+import xml.etree.ElementTree as ET
+import zipfile
+from pathlib import Path
+
+from interfaces.units import BASE, parse
+
+ROOT = Path(__file__).resolve().parent.parent
+DIST = ROOT / "fmus" / "dist"
+# component name -> "module:AdapterClass"; each FMU's slave module is hils_<name>.py, unique across our FMUs
+FMUS: dict[str, str] = {
+    "Orbit": "fmus.orbit:OrbitAdapter",
+    "Target": "fmus.target:TargetAdapter",
+    "Chaser": "fmus.chaser:ChaserAdapter",
+}
+# third-party packages an FMU's Python code imports from the host (pythonfmu embeds no interpreter)
+REQUIREMENTS = ("numpy", "scipy", "sgp4", "pin", "pythonfmu")
+_PACKAGES = ("interfaces", "models", "fmus")
+
+
+def adapter_class(name: str):
+    mod, _, cls = FMUS[name].partition(":")
+    return getattr(importlib.import_module(mod), cls)
+
+
+def _pinned(names) -> str:
+    lock = ROOT / "requirements.lock"
+    pins = {}
+    if lock.exists():
+        for line in lock.read_text().splitlines():
+            if "==" in line and not line.startswith("#"):
+                n, _, v = line.partition("==")
+                pins[n.strip().lower()] = v.strip()
+    return "".join(f"{n}=={pins[n]}\n" if n in pins else f"{n}\n" for n in names)
+
+
+def _stage(tmp: Path) -> list[Path]:
+    """A clean copy of the project packages the FMU carries in resources/ (no build output, no caches)."""
+    out = []
+    for pkg in _PACKAGES:
+        dst = tmp / "project" / pkg
+        shutil.copytree(ROOT / pkg, dst, ignore=shutil.ignore_patterns("__pycache__", "*.pyc", "dist", "build.py",
+                                                                      "check.py"))
+        out.append(dst)
+    return out
+
+
+def _source_hash(name: str) -> str:
+    h = hashlib.sha256(name.encode())
+    for pkg in _PACKAGES:
+        for f in sorted((ROOT / pkg).rglob("*")):
+            if f.is_file() and "__pycache__" not in f.parts and "dist" not in f.relative_to(ROOT).parts:
+                h.update(str(f.relative_to(ROOT)).encode())
+                h.update(f.read_bytes())
+    import pythonfmu
+
+    h.update(pythonfmu.__version__.encode())
+    return h.hexdigest()[:16]
+
+
+def build(name: str, dist: Path = DIST, force: bool = False) -> Path:
+    """Build one FMU (skipped when its sources are unchanged) and return its path."""
+    from pythonfmu.builder import FmuBuilder
+
+    dist.mkdir(parents=True, exist_ok=True)
+    target = dist / f"{name}.fmu"
+    stamp = dist / f".{name}.hash"
+    digest = _source_hash(name)
+    if not force and target.exists() and stamp.exists() and stamp.read_text() == digest:
+        return target
+    mod, _, cls = FMUS[name].partition(":")
+    with tempfile.TemporaryDirectory(prefix=f"hils_build_{name}_") as td:
+        tmp = Path(td)
+        script = tmp / f"hils_{name.lower()}.py"
+        script.write_text(
+            f'"""FMU entry point of {name}: the shell class over {FMUS[name]}."""\n'
+            "import ctypes as _ctypes\n\n"
+            f"from fmus.shell import make_slave_class as _shell\nfrom {mod} import {cls} as _adapter\n\n\n"
+            f"class {name}(_shell(_adapter)):\n    pass\n\n\n"
+            "# pythonfmu 0.7 re-executes this file at every fmi2Instantiate and then releases one reference to this\n"
+            "# module's globals that it never took; taking one here each time keeps the module alive.\n"
+            "_ctypes.pythonapi.Py_IncRef(_ctypes.py_object(globals()))\n"
+            "del _shell, _adapter\n")
+        (tmp / "requirements.txt").write_text(_pinned(REQUIREMENTS))
+        files = _stage(tmp) + [tmp / "requirements.txt"]
+        out = FmuBuilder.build_FMU(script, dest=tmp / "out", project_files=files, canGetAndSetFMUstate=True,
+                                   canSerializeFMUstate=True, needsExecutionTool=True)
+        complete_model_description(Path(out), adapter_class(name).component)
+        shutil.move(str(out), target)
+    stamp.write_text(digest)
+    return target
+
+
+def build_all(dist: Path = DIST, force: bool = False) -> dict[str, Path]:
+    return {name: build(name, dist, force) for name in FMUS}
+
+
+def complete_model_description(fmu: Path, component) -> None:
+    """Add what pythonfmu leaves out: units with UnitDefinitions, output dependencies (no direct feedthrough:
+    outputs change only in doStep) and ModelStructure/InitialUnknowns for every output."""
+    with zipfile.ZipFile(fmu) as zf:
+        entries = {n: zf.read(n) for n in zf.namelist()}
+    root = ET.fromstring(entries["modelDescription.xml"])
+    units = {}
+    port_of = {}
+    unit_of = {}
+    for p in component.ports:
+        for n, u in zip(p.scalar_names(), p.element_units()):
+            port_of[n] = p
+            unit_of[n] = u
+    mv = root.find("ModelVariables")
+    indices = {}
+    for i, sv in enumerate(mv.findall("ScalarVariable"), start=1):
+        name = sv.get("name")
+        indices[name] = i
+        p = port_of.get(name)
+        real = sv.find("Real")
+        if p is not None and real is not None and unit_of[name]:
+            real.set("unit", unit_of[name])
+            units[unit_of[name]] = parse(unit_of[name])
+        if p is not None and p.causality == "output":
+            sv.set("initial", "calculated")
+            for child in sv:
+                child.attrib.pop("start", None)
+    if units:
+        ud = ET.Element("UnitDefinitions")
+        for u, (exps, factor) in sorted(units.items()):
+            un = ET.SubElement(ud, "Unit", {"name": u})
+            attrs = {b: str(exps[b]) for b in BASE if exps.get(b)}
+            if factor != 1.0:
+                attrs["factor"] = repr(factor)
+            ET.SubElement(un, "BaseUnit", attrs)
+        pos = list(root).index(root.find("CoSimulation")) + 1
+        for tag in ("LogCategories",):
+            if root.find(tag) is not None:
+                pos = list(root).index(root.find(tag))
+        old = root.find("UnitDefinitions")
+        if old is not None:
+            root.remove(old)
+        root.insert(pos, ud)
+    ms = root.find("ModelStructure")
+    if ms is not None:
+        root.remove(ms)
+    ms = ET.SubElement(root, "ModelStructure")
+    outs = [n for n, p in port_of.items() if p.causality == "output"]
+    if outs:
+        o = ET.SubElement(ms, "Outputs")
+        for n in outs:
+            ET.SubElement(o, "Unknown", {"index": str(indices[n]), "dependencies": ""})
+        iu = ET.SubElement(ms, "InitialUnknowns")
+        for n in outs:
+            ET.SubElement(iu, "Unknown", {"index": str(indices[n])})
+    ET.indent(root)
+    entries["modelDescription.xml"] = ET.tostring(root, encoding="utf-8", xml_declaration=True)
+    tmp = fmu.with_suffix(".tmp")
+    with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf:
+        for n, data in entries.items():
+            zf.writestr(n, data)
+    tmp.replace(fmu)

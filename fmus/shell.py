@@ -1,0 +1,143 @@
+"""The generic pythonfmu shell: registers a component's ports as FMI 2 variables and forwards the FMI calls to its adapter."""
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
+from pythonfmu.enums import Fmi2Status
+from pythonfmu.default_experiment import DefaultExperiment
+
+from fmus.adapter import ModelAdapter, ParameterError
+from interfaces.ports import Port
+
+_VAR = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String}
+_DTYPE = {"Real": np.float64, "Integer": np.int64, "Boolean": np.bool_}
+_CAUS = {"input": Fmi2Causality.input, "output": Fmi2Causality.output, "parameter": Fmi2Causality.parameter}
+_VARI = {"continuous": Fmi2Variability.continuous, "discrete": Fmi2Variability.discrete,
+         "tunable": Fmi2Variability.tunable, "fixed": Fmi2Variability.fixed}
+
+
+def make_slave_class(adapter_cls: type[ModelAdapter]) -> type[Fmi2Slave]:
+    """An Fmi2Slave subclass for `adapter_cls.component`; subclass it under the component's name to build the FMU."""
+    comp = adapter_cls.component
+
+    class Shell(Fmi2Slave):
+        description = comp.description
+
+        def __init__(self, **kwargs):
+            super().__init__(**kwargs)
+            self.values: dict[str, Any] = {}
+            for p in comp.ports:
+                self.values[p.name] = self._initial(p)
+                for i, name in enumerate(p.scalar_names()):
+                    self._register(p, i, name)
+            self.default_experiment = DefaultExperiment(start_time=0.0, stop_time=None, step_size=comp.default_step)
+            self.adapter: ModelAdapter | None = None
+            self.t0 = 0.0
+
+        @staticmethod
+        def _initial(p: Port):
+            if p.type == "String":
+                return [str(p.starts()[0])]
+            return np.array(p.starts(), dtype=_DTYPE[p.type])
+
+        def _register(self, p: Port, i: int, name: str):
+            arr = self.values[p.name]
+            conv = {"Real": float, "Integer": int, "Boolean": bool, "String": str}[p.type]
+
+            def get():
+                return conv(arr[i])
+
+            def set_(v):
+                arr[i] = conv(v)
+
+            kw = dict(causality=_CAUS[p.causality], variability=_VARI[p.fmi_variability],
+                      description=p.description or None, getter=get, setter=set_)
+            if p.causality in ("parameter", "input"):
+                kw["start"] = conv(p.starts()[i])
+            self.register_variable(_VAR[p.type](name, **kw))
+
+        # ------------------------------------------------------------------ FMI calls
+        def setup_experiment(self, start_time: float, stop_time, tolerance):
+            self.t0 = float(start_time)
+
+        def _params(self) -> dict[str, Any]:
+            out = {}
+            for p in comp.parameters:
+                v = self.values[p.name]
+                if p.type == "String":
+                    out[p.name] = v[0]
+                elif p.size == 1:
+                    out[p.name] = v[0].item()
+                else:
+                    out[p.name] = v.copy()
+            return out
+
+        def _io(self, causality: str) -> dict[str, np.ndarray]:
+            return {p.name: (self.values[p.name][0] if p.type == "String" else self.values[p.name])
+                    for p in comp.ports if p.causality == causality}
+
+        def exit_initialization_mode(self):
+            # pythonfmu 0.7 crashes the host when a callback raises (it releases the GIL twice), and it ignores the
+            # return value here: log the error instead; the master treats an error logged in initialization as a
+            # failed initialization, and every later doStep returns an error.
+            try:
+                self.adapter = adapter_cls(self._params())
+                self.adapter.initialize(self.t0, self._io("input"), self._io("output"))
+            except ParameterError as e:
+                self._fail(f"{comp.name}: {e}")
+                return
+            except Exception as e:
+                self._fail(f"{comp.name}: initialization failed: {e}")
+                return
+            if not self._finite(self.t0):
+                self.adapter = None
+
+        def _fail(self, message: str) -> None:
+            self.adapter = None
+            self.failed = message
+            self.log(message, Fmi2Status.error)
+
+        def _finite(self, t: float) -> bool:
+            for p in comp.outputs:
+                if p.type == "Real":
+                    arr = self.values[p.name]
+                    if not np.all(np.isfinite(arr)):
+                        bad = p.scalar_names()[int(np.argmin(np.isfinite(arr)))]
+                        self.log(f"{comp.name}: output {bad} is not finite at t={t:.9g} s", Fmi2Status.error)
+                        return False
+            return True
+
+        def do_step(self, current_time: float, step_size: float) -> bool:
+            if self.adapter is None:
+                self.log(getattr(self, "failed", f"{comp.name}: not initialized"), Fmi2Status.error)
+                return False
+            try:
+                self.adapter.step(current_time, step_size, self._io("input"), self._io("output"))
+            except Exception as e:
+                self.log(f"{comp.name}: step at t={current_time:.9g} s failed: {e}", Fmi2Status.error)
+                return False
+            return self._finite(current_time + step_size)
+
+        # ------------------------------------------------------------------ state
+        def _get_fmu_state(self) -> dict[str, Any]:
+            ports = {k: (v[0] if isinstance(v, list) else v.tolist()) for k, v in self.values.items()}
+            model = self.adapter.get_state() if self.adapter is not None else None
+            return {"ports": ports, "model": model, "t0": self.t0}
+
+        def _set_fmu_state(self, state: dict[str, Any]):
+            for k, v in state["ports"].items():
+                arr = self.values[k]
+                if isinstance(arr, list):
+                    arr[0] = v
+                else:
+                    arr[:] = v
+            self.t0 = state["t0"]
+            if self.adapter is not None and state["model"] is not None:
+                self.adapter.set_state(state["model"])
+
+    Shell.__name__ = f"{comp.name}Shell"
+    _ = math
+    return Shell

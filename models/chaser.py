@@ -1,0 +1,270 @@
+"""Chaser dynamics: free functions over (model, data, q, v) for the floating-base space robot (modes 0, 1, 2)."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+import pinocchio as pin
+from scipy.linalg.lapack import dgesv, dposv
+
+from models.chaser_model import MODES, ChaserModel, ChaserParams, build_model, load_params  # noqa: F401 (re-export)
+
+# Layout of q (nq = 16) and v (nv = 15), pinocchio order:
+#   q = [p_H_B (3), quat_H_B (4, scalar-last), wheel angles (3), arm joints (6)]
+#   v = [base linear velocity in B (3), base angular velocity in B (3), wheel rates rel. base (3), arm rates (6)]
+# pinocchio's free-flyer velocity is LOCAL (expressed in B); outputs in H are rotated by R_H_B.
+FREE_FLOATING, ROTATION_FLOATING, FREE_FLYING = 0, 1, 2
+LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+
+class ChaserData:
+    """Mutable workspace: pinocchio Data plus the external-force buffer."""
+
+    def __init__(self, cm: ChaserModel):
+        self.pin = cm.pin_model.createData()
+        self.fext = pin.StdVec_Force()
+        for _ in range(cm.pin_model.njoints):
+            self.fext.append(pin.Force.Zero())
+
+
+def create_data(cm: ChaserModel) -> ChaserData:
+    return ChaserData(cm)
+
+
+def locked_dofs(cm: ChaserModel, mode: int, lock_arm: bool = False) -> tuple:
+    """Velocity indices whose acceleration is held at zero: the wheels in free-floating mode (and the arm if asked).
+
+    A locked wheel keeps its speed relative to the base; its motor gives whatever torque that takes. That torque is
+    internal (base <-> wheel), so the system momentum is conserved exactly.
+    """
+    idx = []
+    if mode == FREE_FLOATING:
+        idx += list(range(cm.v_rw.start, cm.v_rw.stop))
+    if lock_arm:
+        idx += list(range(cm.v_arm.start, cm.v_arm.stop))
+    return tuple(idx)
+
+
+def initial_state(cm: ChaserModel, p_H_B, quat_H_B, v_B_H, q_arm, dq_arm, w_rw) -> tuple[np.ndarray, np.ndarray]:
+    """(q, v) from the base pose in H, base twist in H (linear, angular), arm joints and wheel speeds; wheel angles 0."""
+    q = np.zeros(cm.pin_model.nq)
+    v = np.zeros(cm.pin_model.nv)
+    quat = np.asarray(quat_H_B, float)
+    q[0:3], q[3:7] = p_H_B, quat / np.linalg.norm(quat)
+    q[cm.q_arm] = q_arm
+    R = pin.Quaternion(q[3:7]).matrix()
+    tw = np.asarray(v_B_H, float)
+    v[0:3], v[3:6] = R.T @ tw[0:3], R.T @ tw[3:6]
+    v[cm.v_arm], v[cm.v_rw] = dq_arm, w_rw
+    return q, v
+
+
+def initial_state_from_params(cm: ChaserModel) -> tuple[np.ndarray, np.ndarray]:
+    p = cm.params
+    return initial_state(cm, p.p0_H_B, p.quat0_H_B, p.v0_B_H, p.q0_arm, p.dq0_arm, p.w0_rw)
+
+
+def generalized_forces(cm: ChaserModel, v: np.ndarray, mode: int, tau_arm, tau_rw=None, wrench_base_B=None) -> np.ndarray:
+    """Joint-space force vector tau (nv) with the actuator limits applied.
+
+    Arm torques are clipped to arm_tau_max; wheel torques (modes 1, 2) to rw_tau_max and cut to zero when a wheel at
+    rw_speed_max would be driven faster; the base wrench (force, torque in B, at the origin of B) acts in mode 2 only.
+    """
+    p = cm.params
+    tau = np.zeros(cm.pin_model.nv)
+    lim = cm.arm_tau_max
+    tau[cm.v_arm] = np.minimum(np.maximum(tau_arm, -lim), lim)
+    if mode != FREE_FLOATING and tau_rw is not None:
+        t = np.minimum(np.maximum(tau_rw, -p.rw_tau_max), p.rw_tau_max)
+        w = v[cm.v_rw]
+        t[(np.abs(w) >= p.rw_speed_max) & (t * w > 0.0)] = 0.0
+        tau[cm.v_rw] = t
+    if mode == FREE_FLYING and wrench_base_B is not None:
+        tau[cm.v_base] = wrench_base_B
+    return tau
+
+
+def external_forces(cm: ChaserModel, data: ChaserData, q: np.ndarray, wrench_E_H) -> pin.StdVec_Force | None:
+    """pinocchio fext (local joint frames) for a wrench at the TCP: force, torque about the TCP point, both in H."""
+    if wrench_E_H is None or not np.any(wrench_E_H):
+        return None
+    model, d = cm.pin_model, data.pin
+    j = cm.arm_joints[-1]
+    pin.forwardKinematics(model, d, q)
+    Rt = d.oMi[j].rotation.T
+    w = np.asarray(wrench_E_H, float)
+    f = Rt @ w[0:3]
+    tau = Rt @ w[3:6] + np.cross(model.frames[cm.frame_E].placement.translation, f)
+    data.fext[j] = pin.Force(f, tau)
+    return data.fext
+
+
+def forward_dynamics(cm: ChaserModel, data: ChaserData, q: np.ndarray, v: np.ndarray, tau: np.ndarray,
+                     fext: pin.StdVec_Force | None = None, locked: tuple = ()) -> np.ndarray:
+    """Joint accelerations: ABA when nothing is locked, else M_ff a_f = tau_f - b_f with a_locked = 0."""
+    model, d = cm.pin_model, data.pin
+    if not locked:
+        return pin.aba(model, d, q, v, tau) if fext is None else pin.aba(model, d, q, v, tau, fext)
+    free, block = _free_dofs(model.nv, locked)
+    M = pin.crba(model, d, q)  # pinocchio 4 returns the full symmetric matrix
+    zero = np.zeros(model.nv)
+    b = pin.rnea(model, d, q, v, zero) if fext is None else pin.rnea(model, d, q, v, zero, fext)  # C v - J^T f_ext
+    x, info = dposv(M[block], tau[free] - b[free])[1:]  # Cholesky solve: M_ff is symmetric positive definite
+    if info != 0:
+        raise np.linalg.LinAlgError(f"chaser: locked-joint mass matrix not positive definite (LAPACK info {info})")
+    a = np.zeros(model.nv)
+    a[free] = x
+    return a
+
+
+@lru_cache(maxsize=16)
+def _free_dofs(nv: int, locked: tuple) -> tuple[np.ndarray, tuple]:
+    free = np.array([i for i in range(nv) if i not in locked], dtype=int)
+    return free, np.ix_(free, free)
+
+
+def _dexp_inv(delta: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """d(delta)/dt for q = q_n (+) delta moving with velocity v: the base block is Jexp6(delta)^-1 v_base."""
+    out = v.copy()
+    out[0:6] = pin.Jlog6(pin.exp6(pin.Motion(delta[0:6]))) @ v[0:6]
+    return out
+
+
+def step(cm: ChaserModel, data: ChaserData, q: np.ndarray, v: np.ndarray, h: float, tau: np.ndarray,
+         wrench_E_H=None, locked: tuple = ()) -> tuple[np.ndarray, np.ndarray]:
+    """One RK4 step on the Lie group (Munthe-Kaas: RK4 in the tangent chart at q, q_{n+1} = q_n (+) delta).
+
+    tau and wrench_E_H (in H) are held over the step; fourth order in h, also for the base rotation.
+    """
+    model = cm.pin_model
+    integ = pin.integrate
+
+    if wrench_E_H is not None and not np.any(wrench_E_H):
+        wrench_E_H = None
+
+    def f(qs, vs):
+        fext = None if wrench_E_H is None else external_forces(cm, data, qs, wrench_E_H)
+        return forward_dynamics(cm, data, qs, vs, tau, fext, locked)
+
+    a1 = f(q, v)
+    k1 = v
+    d2 = 0.5 * h * k1
+    v2 = v + 0.5 * h * a1
+    a2 = f(integ(model, q, d2), v2)
+    k2 = _dexp_inv(d2, v2)
+    d3 = 0.5 * h * k2
+    v3 = v + 0.5 * h * a2
+    a3 = f(integ(model, q, d3), v3)
+    k3 = _dexp_inv(d3, v3)
+    d4 = h * k3
+    v4 = v + h * a3
+    a4 = f(integ(model, q, d4), v4)
+    k4 = _dexp_inv(d4, v4)
+    q_next = integ(model, q, (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4))
+    v_next = v + (h / 6.0) * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+    return q_next, v_next
+
+
+def simulate(cm: ChaserModel, data: ChaserData, q: np.ndarray, v: np.ndarray, t: float, duration: float, mode: int,
+             tau_arm, tau_rw=None, wrench_base_B=None, wrench_E_H=None, lock_arm: bool = False,
+             dt: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Advance (q, v) over `duration` with fixed internal steps of at most dt (default dt_internal).
+
+    The inputs may be arrays (held) or callables of time (sampled at the start of each internal step).
+    """
+    dt = cm.params.dt_internal if dt is None else dt
+    n = max(1, int(np.ceil(duration / dt - 1e-9)))
+    h = duration / n
+    locked = locked_dofs(cm, mode, lock_arm)
+    ev = (lambda u, s: u(s) if callable(u) else u)
+    for i in range(n):
+        s = t + i * h
+        tau = generalized_forces(cm, v, mode, ev(tau_arm, s), ev(tau_rw, s), ev(wrench_base_B, s))
+        q, v = step(cm, data, q, v, h, tau, ev(wrench_E_H, s), locked)
+    return q, v
+
+
+def center_of_mass(cm: ChaserModel, data: ChaserData, q: np.ndarray) -> np.ndarray:
+    """System centre of mass in H."""
+    return pin.centerOfMass(cm.pin_model, data.pin, q).copy()
+
+
+def momentum(cm: ChaserModel, data: ChaserData, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """System linear momentum and angular momentum about the system COM, both in H."""
+    hg = pin.computeCentroidalMomentum(cm.pin_model, data.pin, q, v)
+    return hg.linear.copy(), hg.angular.copy()
+
+
+def generalized_jacobian(cm: ChaserModel, data: ChaserData, q: np.ndarray) -> np.ndarray:
+    """Generalized Jacobian J* (6x6): arm rates -> TCP twist in H (linear, angular) at zero system momentum.
+
+    With the centroidal momentum map A = [A_b A_w A_m] and the TCP Jacobian J = [J_b J_w J_m] (LOCAL_WORLD_ALIGNED):
+    zero momentum and wheels at rest relative to the base give v_b = -A_b^-1 A_m dq, so J* = J_m - J_b A_b^-1 A_m
+    (Umetani and Yoshida 1989). Spinning wheels add the drift of `generalized_jacobian_drift`.
+    """
+    model, d = cm.pin_model, data.pin
+    A = pin.computeCentroidalMap(model, d, q)
+    J = pin.computeFrameJacobian(model, d, q, cm.frame_E, LWA)
+    x, info = dgesv(A[:, cm.v_base], A[:, cm.v_arm])[2:]
+    if info != 0:
+        raise np.linalg.LinAlgError(f"chaser: base block of the centroidal momentum map is singular (info {info})")
+    return J[:, cm.v_arm] - J[:, cm.v_base] @ x
+
+
+def generalized_jacobian_drift(cm: ChaserModel, data: ChaserData, q: np.ndarray, w_rw: np.ndarray) -> np.ndarray:
+    """TCP twist in H from wheels spinning at w_rw relative to the base, at zero system momentum: -J_b A_b^-1 A_w w."""
+    model, d = cm.pin_model, data.pin
+    A = pin.computeCentroidalMap(model, d, q)
+    J = pin.computeFrameJacobian(model, d, q, cm.frame_E, LWA)
+    return J[:, cm.v_rw] @ w_rw - J[:, cm.v_base] @ np.linalg.solve(A[:, cm.v_base], A[:, cm.v_rw] @ w_rw)
+
+
+def _quat(R: np.ndarray) -> np.ndarray:
+    """Scalar-last quaternion of a rotation matrix, sign chosen with w >= 0."""
+    c = pin.Quaternion(R).coeffs().copy()
+    return -c if c[3] < 0.0 else c
+
+
+@dataclass(frozen=True)
+class ChaserOutputs:
+    """Everything the chaser reports; field names follow ARCHITECTURE.md (p_A_B, quat_A_B, frames H, B, E)."""
+
+    p_H_B: np.ndarray
+    quat_H_B: np.ndarray      # the state's quaternion (continuous sign)
+    v_B_H: np.ndarray         # base origin velocity, base angular velocity, in H
+    q_arm: np.ndarray
+    dq_arm: np.ndarray
+    w_rw: np.ndarray          # wheel speeds relative to the base
+    p_H_E: np.ndarray
+    quat_H_E: np.ndarray      # w >= 0
+    v_E_H: np.ndarray         # TCP point velocity, gripper angular velocity, in H
+    p_B_E: np.ndarray
+    quat_B_E: np.ndarray      # w >= 0
+    p_H_com: np.ndarray
+    h_lin_H: np.ndarray
+    h_ang_H: np.ndarray       # about the system COM
+    gjm: np.ndarray           # 36, row-major generalized Jacobian
+
+
+def observe(cm: ChaserModel, data: ChaserData, q: np.ndarray, v: np.ndarray) -> ChaserOutputs:
+    """All outputs at (q, v)."""
+    model, d = cm.pin_model, data.pin
+    pin.forwardKinematics(model, d, q, v)
+    oME = pin.updateFramePlacement(model, d, cm.frame_E).copy()
+    vE = pin.getFrameVelocity(model, d, cm.frame_E, LWA)
+    R = d.oMi[cm.base_joint].rotation
+    oMB = d.oMi[cm.base_joint]
+    BME = oMB.actInv(oME)
+    h_lin, h_ang = momentum(cm, data, q, v)
+    com = d.com[0].copy()
+    return ChaserOutputs(
+        p_H_B=q[0:3].copy(), quat_H_B=q[3:7].copy(),
+        v_B_H=np.concatenate([R @ v[0:3], R @ v[3:6]]),
+        q_arm=q[cm.q_arm].copy(), dq_arm=v[cm.v_arm].copy(), w_rw=v[cm.v_rw].copy(),
+        p_H_E=oME.translation.copy(), quat_H_E=_quat(oME.rotation),
+        v_E_H=np.concatenate([vE.linear, vE.angular]),
+        p_B_E=BME.translation.copy(), quat_B_E=_quat(BME.rotation),
+        p_H_com=com, h_lin_H=h_lin, h_ang_H=h_ang,
+        gjm=generalized_jacobian(cm, data, q).reshape(-1),
+    )

@@ -1,0 +1,177 @@
+"""Tumbling 3U CubeSat target: torque-free-plus-contact rigid-body rotation and CW translation in the Hill frame."""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Mapping
+
+import numpy as np
+
+from models.cw import clohessy_wiltshire_acceleration
+from models.params import InvalidParameter, load_parameter_set, positive, real_vector, unit_quaternion, values
+from models.rigid_body import (cross, euler_rigid_body_rates, quaternion_kinematics, quaternion_multiply,
+                               quaternion_to_rotation)
+
+PARAMETER_FILE = "target_3u.json"
+
+# State x (13,): p_H_T (m), v_H_T (m/s, d/dt of p_H_T in H), quat_H_T [x,y,z,w], w_T (rad/s, inertial rate in T).
+P, V, Q, W = slice(0, 3), slice(3, 6), slice(6, 10), slice(10, 13)
+
+
+@dataclass(frozen=True, eq=False)
+class GraspFixture:
+    """A grasp fixture G on the target: pose in the body frame T."""
+
+    id: int
+    name: str
+    p_T_G: np.ndarray  # m, fixture origin in T
+    quat_T_G: np.ndarray  # 1, [x, y, z, w]; z_G is the face's outward normal
+    source: str
+
+
+@dataclass(frozen=True, eq=False)
+class TargetModel:
+    """Constant target parameters. Body frame T: origin at the centre of mass, principal axes."""
+
+    mass: float  # kg
+    I_T: np.ndarray  # kg m^2, principal moments of inertia about the centre of mass
+    w0_T: np.ndarray  # rad/s, initial inertial angular velocity in T
+    quat0_H_T: np.ndarray  # 1, initial attitude relative to the Hill frame
+    p0_H_T: np.ndarray  # m, initial position relative to the chaser, in H
+    v0_H_T: np.ndarray  # m/s, initial velocity relative to the chaser, in H
+    fixture: GraspFixture  # the active grasp fixture
+    dt_internal: float  # s, RK4 step
+
+
+def box_principal_inertia(mass: float, dims: np.ndarray) -> np.ndarray:
+    """Principal inertias of a uniform solid box a x b x c about its centre: m/12 (b^2+c^2, a^2+c^2, a^2+b^2)."""
+    a2, b2, c2 = np.asarray(dims, dtype=float) ** 2
+    return mass / 12.0 * np.array([b2 + c2, a2 + c2, a2 + b2])
+
+
+def check_principal_inertia(name: str, I: Any) -> np.ndarray:
+    """Principal inertias that a physical body can have: all > 0 and each <= the sum of the other two."""
+    I = real_vector(name, I, 3)
+    if np.any(I <= 0.0):
+        raise InvalidParameter(name, f"principal inertias must be > 0, got {I.tolist()}")
+    tol = 1e-12 * float(I.sum())
+    for i in range(3):
+        if I[i] > I[(i + 1) % 3] + I[(i + 2) % 3] + tol:
+            raise InvalidParameter(name, f"triangle inequality violated: I[{i + 1}] = {I[i]} > sum of the others "
+                                         f"({I.tolist()})")
+    return I
+
+
+def load_fixtures(parameter_set: Mapping[str, Any]) -> dict[int, GraspFixture]:
+    """The grasp fixtures of a parameter set, by id."""
+    out = {}
+    for f in parameter_set["fixtures"]:
+        out[int(f["id"])] = GraspFixture(int(f["id"]), f["name"], np.array(f["p_T_G"]["value"], dtype=float),
+                                         unit_quaternion(f"fixture {f['id']} quat_T_G", f["quat_T_G"]["value"]),
+                                         f["source"])
+    return out
+
+
+def default_target_parameters() -> dict[str, Any]:
+    """Parameter name -> default value, from models/data/target_3u.json."""
+    return values(load_parameter_set(PARAMETER_FILE))
+
+
+def make_target(params: Mapping[str, Any] | None = None) -> TargetModel:
+    """Check parameters (defaults from target_3u.json for those not given) and build the TargetModel."""
+    pset = load_parameter_set(PARAMETER_FILE)
+    p = values(pset)
+    p.update(params or {})
+    fixtures = load_fixtures(pset)
+    try:
+        fid = int(np.asarray(p["fixture"]).reshape(-1)[0])
+    except (TypeError, ValueError) as e:
+        raise InvalidParameter("fixture", f"not an integer: {p['fixture']!r}") from e
+    if fid not in fixtures:
+        raise InvalidParameter("fixture", f"no grasp fixture {fid}; known: {sorted(fixtures)}")
+    return TargetModel(
+        mass=positive("mass", p["mass"]),
+        I_T=check_principal_inertia("I_T", p["I_T"]),
+        w0_T=real_vector("w0_T", p["w0_T"], 3),
+        quat0_H_T=unit_quaternion("quat0_H_T", p["quat0_H_T"]),
+        p0_H_T=real_vector("p0_H_T", p["p0_H_T"], 3),
+        v0_H_T=real_vector("v0_H_T", p["v0_H_T"], 3),
+        fixture=fixtures[fid],
+        dt_internal=positive("dt_internal", p["dt_internal"]),
+    )
+
+
+def initial_state(model: TargetModel) -> np.ndarray:
+    """The state x (13,) at t0 from the initial-condition parameters."""
+    return np.concatenate((model.p0_H_T, model.v0_H_T, model.quat0_H_T, model.w0_T))
+
+
+def wrench_about_com(wrench_G_H: np.ndarray, r_T_G_H: np.ndarray) -> np.ndarray:
+    """Move a wrench [f, tau about G] (in H) to the centre of mass: tau_T = tau_G + r_TG x f, r_TG = p_G - p_T."""
+    f = wrench_G_H[:3]
+    return np.concatenate((f, wrench_G_H[3:] + cross(r_T_G_H, f)))
+
+
+def target_state_derivative(model: TargetModel, x: np.ndarray, n: float, wrench_G_H: np.ndarray) -> np.ndarray:
+    """dx/dt: CW translation with force/mass, Euler's equations with the contact torque, quaternion kinematics.
+
+    The attitude is relative to H, which turns at [0, 0, n] (in H) relative to inertial space, so
+    d/dt quat_H_T = 1/2 quat_H_T (x) [w_T - R_H_T^T [0, 0, n], 0].
+    """
+    q, w = x[Q], x[W]
+    R_H_T = quaternion_to_rotation(q)
+    wrench_T_H = wrench_about_com(wrench_G_H, R_H_T @ model.fixture.p_T_G)
+    tau_T = R_H_T.T @ wrench_T_H[3:]
+    dx = np.empty(13)
+    dx[P] = x[V]
+    dx[V] = clohessy_wiltshire_acceleration(n, x[P], x[V], wrench_T_H[:3] / model.mass)
+    dx[Q] = quaternion_kinematics(q, w - n * R_H_T[2])  # R_H_T^T [0, 0, n] = n * (row 3 of R_H_T)
+    dx[W] = euler_rigid_body_rates(model.I_T, w, tau_T)
+    return dx
+
+
+def rk4_step(model: TargetModel, x: np.ndarray, dt: float, n: float, wrench_G_H: np.ndarray) -> np.ndarray:
+    """One classical Runge-Kutta step of target_state_derivative, inputs held, quaternion renormalised."""
+    k1 = target_state_derivative(model, x, n, wrench_G_H)
+    k2 = target_state_derivative(model, x + 0.5 * dt * k1, n, wrench_G_H)
+    k3 = target_state_derivative(model, x + 0.5 * dt * k2, n, wrench_G_H)
+    k4 = target_state_derivative(model, x + dt * k3, n, wrench_G_H)
+    x = x + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    x[Q] /= np.linalg.norm(x[Q])
+    return x
+
+
+def propagate_target(model: TargetModel, x: np.ndarray, t: float, h: float, n: float,
+                     wrench_G_H: np.ndarray) -> np.ndarray:
+    """The state at t + h: ceil(h/dt_internal) equal RK4 steps, n and wrench held; RuntimeError if not finite."""
+    steps = max(1, math.ceil(h / model.dt_internal - 1e-9))
+    dt = h / steps
+    x = np.array(x, dtype=float)
+    for k in range(steps):
+        x = rk4_step(model, x, dt, n, wrench_G_H)
+        if not np.all(np.isfinite(x)):
+            raise RuntimeError(f"Target: state not finite at t = {t + (k + 1) * dt:.9g} s "
+                               f"(n_orbit = {n}, wrench_T = {np.asarray(wrench_G_H).tolist()})")
+    return x
+
+
+def target_outputs(model: TargetModel, x: np.ndarray, n: float) -> dict[str, np.ndarray]:
+    """Every Target output from the state: poses of T and G in H, their twists relative to H, body rates, momentum.
+
+    Twists v_T_H, v_G_H are [linear, angular] of the frame relative to H, in H; angular = R_H_T w_T - [0, 0, n].
+    h_ang_T_H is the inertial angular momentum about the centre of mass, R_H_T I w_T.
+    """
+    q, w = x[Q], x[W]
+    R_H_T = quaternion_to_rotation(q)
+    w_rel_H = R_H_T @ w - np.array([0.0, 0.0, n])
+    r_T_G_H = R_H_T @ model.fixture.p_T_G
+    return {
+        "p_H_T": x[P].copy(),
+        "quat_H_T": q.copy(),
+        "v_T_H": np.concatenate((x[V], w_rel_H)),
+        "w_T": w.copy(),
+        "p_H_G": x[P] + r_T_G_H,
+        "quat_H_G": quaternion_multiply(q, model.fixture.quat_T_G),
+        "v_G_H": np.concatenate((x[V] + cross(w_rel_H, r_T_G_H), w_rel_H)),
+        "h_ang_T_H": R_H_T @ (model.I_T * w),
+    }
