@@ -248,3 +248,25 @@ def write_ssp(system: System, out: str | Path, connectors: dict[str, list[tuple[
             zf.write(src, arc)
     shutil.move(tmp, out)
     return out
+
+
+def connectors_from_fmus(system: System) -> dict[str, list[tuple[str, str, str, str]]]:
+    """Each component's inputs, outputs and parameters as SSP connectors, read from its model description."""
+    from master.slave import logical_type, read_fmu
+    from master.wiring import unit_of
+
+    out: dict[str, list[tuple[str, str, str, str]]] = {}
+    for spec in system.components.values():
+        md = read_fmu(spec.source, spec.name)
+        rows = []
+        for v in md.modelVariables:
+            if v.causality in ("input", "output", "parameter") and logical_type(v) in (
+                    "Real", "Integer", "Boolean", "String"):
+                rows.append((v.name, v.causality, logical_type(v), unit_of(v)))
+        out[spec.name] = rows
+    return out
+
+
+def export_ssp(system: System, out: str | Path) -> Path:
+    """write_ssp with connectors taken from the FMUs themselves."""
+    return write_ssp(system, out, connectors_from_fmus(system))

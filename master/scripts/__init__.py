@@ -1,0 +1,1 @@
+"""Master scripts: experiment plans that read top to bottom."""
