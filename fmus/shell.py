@@ -1,7 +1,6 @@
 """The generic pythonfmu shell: registers a component's ports as FMI 2 variables and forwards the FMI calls to its adapter."""
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np
@@ -139,5 +138,4 @@ def make_slave_class(adapter_cls: type[ModelAdapter]) -> type[Fmi2Slave]:
                 self.adapter.set_state(state["model"])
 
     Shell.__name__ = f"{comp.name}Shell"
-    _ = math
     return Shell

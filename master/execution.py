@@ -155,10 +155,10 @@ class Execution:
                 step(k, t, h)
                 t = t0 + (k + 1) * h
                 res.steps_done = k + 1
+                for smp in samples:  # the sample that holds a NaN is recorded too, for the post-mortem
+                    smp(k + 1, t)
                 if nan():
                     self._nan_error(wiring, t)
-                for smp in samples:
-                    smp(k + 1, t)
         except HilsError as e:
             res.error = e.located(time=t)
         except KeyboardInterrupt:
@@ -182,7 +182,7 @@ class Execution:
     def _nan_error(wiring: Wiring, t: float):
         where = wiring.first_nan()
         comp, var = where if where else (None, None)
-        raise HilsError("a connected signal is NaN or infinite", component=comp, variable=var, time=t,
+        raise HilsError("an output is NaN or infinite", component=comp, variable=var, time=t,
                         file=str(wiring.slaves[wiring.names.index(comp)].path) if comp else None)
 
 

@@ -1,7 +1,6 @@
 """The data flow of a loaded system: connections resolved to value references, checked, and laid out in preallocated buffers."""
 from __future__ import annotations
 
-import ctypes
 import fnmatch
 from dataclasses import dataclass, field
 from typing import Callable
@@ -126,9 +125,6 @@ class Wiring:
                 sizes[k] = sizes.get(k, 0) + 1
         self.buf: dict[str, np.ndarray | list] = {
             k: ([""] * n if k == "str" else np.zeros(n, dtype=NP_DTYPE[k])) for k, n in sizes.items()}
-        self.connected_real = np.array(sorted(self.slot[(s.slave, s.name)][1] for s in
-                                              {p[0] for p in pairs} if s.kind in ("f8",)), dtype=np.intp)
-        self.all_real_connected = "f8" in self.buf and len(self.connected_real) == len(self.buf["f8"])
         self.io = [self._slave_io(i, per_slave[i]) for i in range(len(self.slaves))]
 
     # ----------------------------------------------------------- selection
@@ -225,30 +221,26 @@ class Wiring:
         return [(f"{self.names[r.slave]}.{r.name}", *self.slot[(r.slave, r.name)]) for r in self.recorded]
 
     def first_nan(self) -> tuple[str, str] | None:
-        """The first connected Real output that is NaN or infinite, as (component, variable)."""
+        """The first Real output the master reads (connected or recorded) that is NaN or infinite."""
         buf = self.buf.get("f8")
         if buf is None:
             return None
         for (i, name), (k, pos) in self.slot.items():
-            if k == "f8" and not np.isfinite(buf[pos]) and pos in set(self.connected_real.tolist()):
+            if k == "f8" and not np.isfinite(buf[pos]):
                 return self.names[i], name
         return None
 
     def nan_check(self) -> Callable[[], bool]:
-        """A fast test: True when some connected Real output is not finite."""
-        if "f8" not in self.buf or len(self.connected_real) == 0:
+        """A fast test, once per step: True when some Real output the master reads is not finite."""
+        if "f8" not in self.buf or len(self.buf["f8"]) == 0:
             return lambda: False
         buf = self.buf["f8"]
-        if self.all_real_connected:
-            add = np.add.reduce
-            isfin = np.isfinite
-            return lambda: not isfin(add(buf))
-        idx = self.connected_real
-        return lambda: not np.isfinite(np.take(buf, idx).sum())
+        add = np.add.reduce
+        isfin = np.isfinite
+        return lambda: not isfin(add(buf))
 
 
 def _noop() -> None:
     return None
 
 
-_ = ctypes  # ctypes pointers live in Slave.reader/writer
