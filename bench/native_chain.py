@@ -4,6 +4,8 @@ can reach: nothing recorded, no checks, no Python objects built per step)."""
 from __future__ import annotations
 
 import ctypes
+import shutil
+import tempfile
 import zipfile
 from ctypes import POINTER, byref, c_char_p, c_double, c_int, c_size_t, c_uint32, c_void_p
 from pathlib import Path
@@ -64,7 +66,9 @@ class FloorChain:
         src, gains = build_fmus(n, out_dir)
         self.n = n
         self.fmus = [src] + gains[:n]
-        unpack = Path(out_dir) / f"floor_{n}"
+        # a fresh folder per instance: re-extracting over a loaded .so would rewrite its mapped pages
+        Path(out_dir).mkdir(parents=True, exist_ok=True)
+        self._unpack = unpack = Path(tempfile.mkdtemp(prefix=f"floor_{n}_", dir=out_dir))
         self._logger = fmi2CallbackLoggerTYPE(lambda env, inst, status, cat, msg: None)
         self._cb = fmi2CallbackFunctions()
         self._cb.logger = self._logger
@@ -162,4 +166,9 @@ class FloorChain:
             if self.started:
                 lib.fmi2Terminate(c)
             lib.fmi2FreeInstance(c)
+        import _ctypes
+
+        for lib in self.libs:
+            _ctypes.dlclose(lib._handle)
         self.libs, self.comps = [], []
+        shutil.rmtree(self._unpack, ignore_errors=True)
