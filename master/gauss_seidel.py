@@ -18,21 +18,24 @@ class GaussSeidel(Algorithm):
             for b in self.blocks:
                 if isinstance(b, LoopBlock):
                     if all(r % io.multiple == 0 for io in b.members):
-                        seq.append((None, b))
-                elif r % b.multiple == 0:
-                    seq.append((b, None))
+                        seq.append((None, b, True, True))
+                elif r % b.multiple == 0 or (r + 1) % b.multiple == 0:
+                    # steps when r % m == 0; its outputs are read when its own step ends, (r + 1) % m == 0
+                    seq.append((b, None, r % b.multiple == 0, (r + 1) % b.multiple == 0))
             self._plan.append(seq)
         self._slaves = wiring.slaves
 
     def step(self, k: int, t: float, h: float) -> None:
-        for io, lb in self._plan[k % self.period]:
+        for io, lb, stepping, reading in self._plan[k % self.period]:
             if lb is not None:
                 lb.step(t, h, self._slaves)
                 continue
-            for g in io.gather:
-                g()
-            for s in io.send:
-                s()
-            io.step(t, h * io.multiple)
-            for p in io.pull:
-                p()
+            if stepping:
+                for g in io.gather:
+                    g()
+                for s in io.send:
+                    s()
+                io.step(t, h * io.multiple)
+            if reading:
+                for p in io.pull:
+                    p()

@@ -21,7 +21,9 @@ class Jacobi(Algorithm):
             gathers = [g for io in due for g in io.gather]
             sends = [s for io in due for s in io.send]
             steps = [(io, io.multiple) for io in due]
-            pulls = [p for io in due for p in io.pull]
+            # a slave's outputs are read when its own step ends (libcosim: transfer when stepCounter % m == 0)
+            pulls = [p for io in self.ios if (r + 1) % io.multiple == 0 and io.index not in self.in_loop
+                     for p in io.pull]
             loops = [lb for lb in self.loops if all(r % io.multiple == 0 for io in lb.members)]
             self._plan.append((gathers, sends, steps, pulls, loops))
         self._slaves = wiring.slaves

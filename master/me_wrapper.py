@@ -36,7 +36,10 @@ class ModelExchangeStepper:
 
     def _t0(self) -> float:
         de = self.slave.md.defaultExperiment
-        return float(getattr(self.slave, "start_time", None) or (de.startTime if de and de.startTime else 0.0))
+        start = getattr(self.slave, "start_time", None)
+        if start is not None:
+            return float(start)
+        return float(de.startTime) if de is not None and de.startTime is not None else 0.0
 
     def _event_update(self):
         """Iterate discrete states to a fixed point; returns the next time event or None."""
@@ -58,11 +61,7 @@ class ModelExchangeStepper:
             while time < t_end - 1e-15 * max(1.0, abs(t_end)):
                 state_event, roots, time = self.solver.step(time, t_end)
                 f.setTime(time)
-                step_event = False
-                if not self.v3:
-                    step_event, terminate = f.completedIntegratorStep()
-                else:
-                    step_event, terminate = f.completedIntegratorStep()
+                step_event, terminate = f.completedIntegratorStep()
                 if terminate:
                     raise self.slave.failure("the FMU asked to terminate the simulation", time=time)
                 if state_event or step_event:
@@ -72,5 +71,5 @@ class ModelExchangeStepper:
                     self.solver.reset(time)
         except HilsError:
             raise
-        except Exception as e:
+        except Exception as e:  # CVode or FMU failure
             raise self.slave.failure("model-exchange integration failed", e, time=time) from e

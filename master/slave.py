@@ -192,10 +192,7 @@ class Slave:
                 def log3(env, status, category, message):
                     self._log(status, message.decode("utf-8", "replace") if message else "")
 
-                if self.interface == "cs":
-                    self.fmu.instantiate(logMessage=log3)
-                else:
-                    self.fmu.instantiate(logMessage=log3)
+                self.fmu.instantiate(logMessage=log3)
         except Exception as e:
             raise self.failure("instantiation failed", e) from e
         self.phase = "instantiated"

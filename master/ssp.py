@@ -111,7 +111,7 @@ def _read_ssd(ssd: Path, root: Path, file: str) -> System:
     de = doc.find("ssd:DefaultExperiment", NS)
     if de is not None:
         system.start = float(de.get("startTime", 0.0))
-        system.stop = float(de["stopTime"]) if "stopTime" in de.attrib else None
+        system.stop = float(de.get("stopTime")) if "stopTime" in de.attrib else None
         for fs in de.iter(_q("osp", "FixedStepAlgorithm")):
             system.step = float(fs.get("baseStepSize"))
         for hs in de.iter(_q("hils", "Step")):

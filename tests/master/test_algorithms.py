@@ -222,6 +222,29 @@ def test_model_exchange_fmu(fmus, algorithm, tmp_path):
     assert np.max(np.abs(col(tb, "me.x") - exact) / exact) < 1e-6
 
 
+def test_model_exchange_fmu_late_start(fmus, tmp_path):
+    s = System("me", start=0.5, stop=1.5, step=1e-2)
+    s.add("me", fmus["me_integrator", 2], {"a": 2.0, "x0": 3.0})
+    res, tb = run(s, "jacobi", tmp_path / "out.parquet")
+    assert res.error is None
+    t = col(tb, "time")
+    exact = 3.0 * np.exp(-2.0 * (t - 0.5))
+    assert np.max(np.abs(col(tb, "me.x") - exact) / exact) < 1e-6
+
+
+def test_model_exchange_start_zero_overrides_default_experiment(fmus, tmp_path):
+    """The system's start time 0.0 wins over the FMU's DefaultExperiment startTime (0.0 is not 'unset')."""
+    fmu = rewrite_md(fmus["me_integrator", 2], tmp_path / "me_de.fmu", lambda x: x.replace(
+        'DefaultExperiment startTime="0"', 'DefaultExperiment startTime="0.3"'))
+    s = System("me", start=0.0, stop=1.0, step=1e-2)
+    s.add("me", fmu, {"a": 2.0, "x0": 3.0})
+    res, tb = run(s, "jacobi", tmp_path / "out.parquet")
+    assert res.error is None, res.error
+    t = col(tb, "time")
+    exact = 3.0 * np.exp(-2.0 * t)
+    assert np.max(np.abs(col(tb, "me.x") - exact) / exact) < 1e-6
+
+
 def test_model_exchange_fmu_with_input(fmus, tmp_path):
     """dx/dt = -a x + u with u held constant by a source: x = u/a + (x0 - u/a) exp(-a t)."""
     s = System("me", stop=1.0, step=1e-2)

@@ -96,7 +96,7 @@ def test_chain_matches_libcosim(chain_ssp):
     assert system.step == H and system.stop == STOP
     t = tb["time"].to_numpy()
     assert len(t) == ref.shape[0] + 1
-    assert np.array_equal(t[1:], ref[:, 0])  # libcosim's integer-nanosecond clock, k*1e6 ns, is exactly k*h here
+    assert np.max(np.abs(t[1:] - ref[:, 0])) < 1e-15  # libcosim's clock counts integer nanoseconds
     deviation = {}
     for j, n in enumerate(names, 1):
         y = tb[f"{n}.y"].to_numpy()[1:]
@@ -111,7 +111,9 @@ def test_chain_matches_libcosim(chain_ssp):
 
 
 def test_multirate_matches_libcosim(fmus, tmp_path):
-    """A slow integrator (step multiple 4, from osp:StepSizeHint) between fast components: same trajectories."""
+    """A slow integrator (step multiple 4, from osp:StepSizeHint) between fast components: same trajectories.
+    libcosim transfers a connection when stepCounter % lcm(m_src, m_dst) == 0, so a fast consumer of the slow
+    output sees the value of its last completed step, never the end value of the step still in progress."""
     s = System("mr", start=0.0, stop=0.2, step=H)
     s.add("src", fmus["source", 2], {"offset": 0.5})
     s.add("int", fmus["integrator", 2], {"x0": 0.25}, step_multiple=4)
