@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import gc
 import math
+import statistics
 import shutil
 import sys
 import time
@@ -20,7 +21,7 @@ from pathlib import Path
 
 from bench.native_chain import OUT, FloorChain, build_fmus, write_chain_ssp
 
-PEERS = ("ours", "fmpy", "libcosim", "floor")
+PEERS = ("ours", "fmpy", "libcosim", "floor", "bare")
 
 
 # ---------------------------------------------------------------------------------------------------- ours
@@ -124,7 +125,19 @@ def run_floor(ssp: Path, n: int, stop: float, step: float) -> tuple[float, int, 
         fc.close()
 
 
-RUNNERS = {"ours": run_ours, "fmpy": run_fmpy, "libcosim": run_libcosim, "floor": run_floor}
+def run_bare(ssp: Path, n: int, stop: float, step: float) -> tuple[float, int, float]:
+    """The floor's calls through function objects without argtypes, every argument a ctypes instance."""
+    fc = FloorChain(n)
+    try:
+        fc.initialize(0.0, stop)
+        steps = int(round(stop / step))
+        wall = fc.run(0.0, step, steps, bare=True)
+        return wall, steps, fc.last()
+    finally:
+        fc.close()
+
+
+RUNNERS = {"ours": run_ours, "fmpy": run_fmpy, "libcosim": run_libcosim, "floor": run_floor, "bare": run_bare}
 
 
 # ---------------------------------------------------------------------------------------------------- main
@@ -134,13 +147,15 @@ def _fmt(x: float) -> str:
 
 def print_table(rows: list[dict], file=sys.stdout) -> None:
     head = (f"{'N':>4} {'ours':>9} {'fmpy':>9} {'libcosim':>9} {'floor':>9}   {'ours/floor':>10} "
-            f"{'fmpy/ours':>9} {'libcosim/ours':>13}")
+            f"{'fmpy/ours':>9} {'libcosim/ours':>13}   {'bare':>7}")
     print("us per macro step (h = 1 ms), loop only", file=file)
     print(head, file=file)
     for r in rows:
         print(f"{r['n']:>4} {_fmt(r['ours_us']):>9} {_fmt(r['fmpy_us']):>9} {_fmt(r['libcosim_us']):>9} "
               f"{_fmt(r['floor_us']):>9}   {r['ours/floor']:>10.2f} {r['fmpy/ours']:>9.2f} "
-              f"{r['libcosim/ours']:>13.2f}", file=file)
+              f"{r['libcosim/ours']:>13.2f}   {_fmt(r['bare_us']):>7}", file=file)
+    print("floor: bare ctypes calls with argtypes, arguments pre-converted, nothing recorded; bare: the same calls "
+          "without argtypes", file=file)
 
 
 def main(ns=(1, 10, 50), stop: float = 10.0, step: float = 1e-3, repeat: int = 1, peers=PEERS,
@@ -151,6 +166,7 @@ def main(ns=(1, 10, 50), stop: float = 10.0, step: float = 1e-3, repeat: int = 1
     build_fmus(max(ns))
     ssps = {n: write_chain_ssp(n, stop, step) for n in ns}
     best: dict[tuple[int, str], float] = {}
+    samples: dict[tuple[int, str], list[float]] = {}
     finals: dict[tuple[int, str], float] = {}
     peers = [p for p in PEERS if p in peers]
     for rep in range(max(1, int(repeat))):
@@ -165,6 +181,7 @@ def main(ns=(1, 10, 50), stop: float = 10.0, step: float = 1e-3, repeat: int = 1
                     best.setdefault((n, p), math.nan)
                     continue
                 us = wall / steps * 1e6
+                samples.setdefault((n, p), []).append(us)
                 prev = best.get((n, p), math.nan)
                 best[(n, p)] = us if not us >= prev else prev  # NaN-safe min
                 finals[(n, p)] = last
@@ -179,10 +196,11 @@ def main(ns=(1, 10, 50), stop: float = 10.0, step: float = 1e-3, repeat: int = 1
         if not err <= 1e-12:
             print(f"N={n}: ours and the floor disagree: g{n}.y = {ours!r} vs {floor!r}", file=sys.stderr)
         rows.append({"n": n, "ours_us": g["ours"], "fmpy_us": g["fmpy"], "libcosim_us": g["libcosim"],
-                     "floor_us": g["floor"], "ours/floor": g["ours"] / g["floor"], "fmpy/ours": g["fmpy"] / g["ours"],
+                     "floor_us": g["floor"], "bare_us": g["bare"], "ours/floor": g["ours"] / g["floor"], "fmpy/ours": g["fmpy"] / g["ours"],
                      "libcosim/ours": g["libcosim"] / g["ours"], "final_ours": ours, "final_floor": floor,
                      "final_libcosim": finals.get((n, "libcosim")), "match_abs_err": err, "match": err <= 1e-12,
-                     "stop": stop, "step": step, "repeat": repeat})
+                     "stop": stop, "step": step, "repeat": repeat,
+                     "median_us": {p: statistics.median(samples[(n, p)]) for p in PEERS if samples.get((n, p))}})
     if verbose:
         print_table(rows)
     for d in OUT.glob("floor_*"):

@@ -136,20 +136,32 @@ class FloorChain:
         for j in range(self.n + 1):
             libs[j].fmi2GetReal(comps[j], self.vr_y[j], self.one, self.slot[j])
 
-    def run(self, start: float, step: float, n_steps: int) -> float:
-        """n_steps Jacobi steps at t = start + k*step; returns the wall time of the loop alone, in s."""
+    def run(self, start: float, step: float, n_steps: int, bare: bool = False) -> float:
+        """n_steps Jacobi steps at t = start + k*step; returns the wall time of the loop alone, in s.
+
+        bare: call private function objects without argtypes (ctypes converts nothing; t is wrapped in a c_double
+        once per step): ~0.3 us less per call than with argtypes, so below the argtypes "floor"."""
         import time
 
+        def fn(lib, name):
+            if not bare:
+                return getattr(lib, name)
+            f = lib[name]  # a new function object, argtypes unset
+            f.restype = c_int
+            return f
+
         one, vr_u = self.one, self.vr_u
-        sets = [(self.libs[i].fmi2SetReal, self.comps[i], vr_u, one, self.slot[i - 1]) for i in range(1, self.n + 1)]
-        steps = [(lib.fmi2DoStep, c) for lib, c in zip(self.libs, self.comps)]
-        gets = [(self.libs[j].fmi2GetReal, self.comps[j], self.vr_y[j], one, self.slot[j])
+        sets = [(fn(self.libs[i], "fmi2SetReal"), self.comps[i], vr_u, one, self.slot[i - 1])
+                for i in range(1, self.n + 1)]
+        steps = [(fn(lib, "fmi2DoStep"), c) for lib, c in zip(self.libs, self.comps)]
+        gets = [(fn(self.libs[j], "fmi2GetReal"), self.comps[j], self.vr_y[j], one, self.slot[j])
                 for j in range(self.n + 1)]
         h = c_double(step)
         yes = c_int(1)
+        wrap = c_double if bare else float
         t0 = time.perf_counter()
         for k in range(n_steps):
-            t = start + k * step
+            t = wrap(start + k * step)
             for f, c, vr, nvr, p in sets:
                 f(c, vr, nvr, p)
             for f, c in steps:

@@ -2,8 +2,10 @@
 from __future__ import annotations
 
 import ctypes
+import itertools
 import shutil
 import tempfile
+import weakref
 import zipfile
 from ctypes import POINTER, byref, c_bool, c_double, c_int32, c_uint32, c_void_p
 from pathlib import Path
@@ -33,6 +35,29 @@ _CTYPE = {"f8": ctypes.c_double, "f4": ctypes.c_float, "i1": ctypes.c_int8, "u1"
           "i8": ctypes.c_int64, "u8": ctypes.c_uint64, "b1": ctypes.c_bool}
 NP_DTYPE = {"f8": np.float64, "f4": np.float32, "i1": np.int8, "u1": np.uint8, "i2": np.int16, "u2": np.uint16,
             "i4": np.int32, "u4": np.uint32, "i8": np.int64, "u8": np.uint64, "b1": np.bool_}
+
+
+_BY_ENV: dict[int, "weakref.ref[Slave]"] = {}
+_ENV_IDS = itertools.count(1)
+_LOGGER2 = []
+
+
+def _fmi2_logger():
+    """One FMI 2 logger for the process, dispatching on componentEnvironment to the slave that owns the instance.
+
+    fmpy's varargs proxy stores the Python logger in one global: a logger per slave would dangle once that slave
+    is gone, and messages of one FMU would reach another's list."""
+    if not _LOGGER2:
+        from fmpy.fmi2 import fmi2CallbackLoggerTYPE
+
+        def dispatch(env, instance, status, category, message):
+            ref = _BY_ENV.get(env or 0)
+            slave = ref() if ref is not None else None
+            if slave is not None:
+                slave._log(status, message.decode("utf-8", "replace") if message else "")
+
+        _LOGGER2.append(fmi2CallbackLoggerTYPE(dispatch))
+    return _LOGGER2[0]
 
 
 def logical_type(var) -> str:
@@ -170,21 +195,20 @@ class Slave:
         try:
             if self.version == 2:
                 from fmpy import calloc, free
-                from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
-                                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
-
-                def logger(env, instance, status, category, message):
-                    self._log(status, message.decode("utf-8", "replace") if message else "")
+                from fmpy.fmi2 import fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions
 
                 cb = fmi2CallbackFunctions()
-                cb.logger = fmi2CallbackLoggerTYPE(logger)
+                cb.logger = _fmi2_logger()
                 cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
                 cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+                self._env = next(_ENV_IDS)
+                _BY_ENV[self._env] = weakref.ref(self)
+                cb.componentEnvironment = self._env
                 try:
                     from fmpy.logging import addLoggerProxy
 
-                    addLoggerProxy(byref(cb))
-                except Exception:  # the proxy only formats varargs; messages stay readable without it
+                    addLoggerProxy(byref(cb))  # formats the varargs; it keeps one logger for the whole process
+                except Exception:  # without the proxy messages stay readable, only unformatted
                     pass
                 self._callbacks = cb
                 self.fmu.instantiate(callbacks=cb, loggingOn=True)
@@ -316,6 +340,7 @@ class Slave:
                     pass
             self.phase = "freed"
         finally:
+            _BY_ENV.pop(getattr(self, "_env", None), None)
             shutil.rmtree(self._tmp, ignore_errors=True)
 
     # ------------------------------------------------------------------ state
