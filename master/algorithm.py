@@ -36,19 +36,26 @@ class LoopBlock:
                 worst = max(worst, float(d))
         return worst
 
+    def _iterate(self, t: float | None, h: float) -> float:
+        """Send the gathered inputs, step (unless t is None: initialization), read, gather; the relative change."""
+        before = self._snapshot()
+        for io in self.members:
+            for s in io.send:
+                s()
+        if t is not None:
+            for io in self.members:
+                io.step(t, h * io.multiple)
+        for io in self.members:
+            for p in io.pull:
+                p()
+        self.gather()
+        return self._changed(before)
+
     def exchange(self, time: float) -> None:
         """Initialization mode: set inputs and read outputs until they agree (no step, no state to restore)."""
         self.gather()
         for _ in range(self.max_iterations):
-            before = self._snapshot()
-            for io in self.members:
-                for s in io.send:
-                    s()
-            for io in self.members:
-                for p in io.pull:
-                    p()
-            self.gather()
-            if self._changed(before) <= self.tolerance:
+            if self._iterate(None, 0.0) <= self.tolerance:
                 return
         raise HilsError(f"algebraic loop {self.description} did not converge in {self.max_iterations} "
                         f"iterations during initialization", time=time)
@@ -58,18 +65,8 @@ class LoopBlock:
         states = [(slaves[io.index], slaves[io.index].get_state()) for io in self.members]
         try:
             self.gather()
-            for it in range(self.max_iterations):
-                before = self._snapshot()
-                for io in self.members:
-                    for s in io.send:
-                        s()
-                for io in self.members:
-                    io.step(t, h * io.multiple)
-                for io in self.members:
-                    for p in io.pull:
-                        p()
-                self.gather()
-                if self._changed(before) <= self.tolerance:
+            for _ in range(self.max_iterations):
+                if self._iterate(t, h) <= self.tolerance:
                     return
                 for slave, st in states:
                     slave.set_state(st)
