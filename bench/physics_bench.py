@@ -44,8 +44,32 @@ def bench_chaser(n_steps: int = 2000) -> dict[str, float]:
     return results
 
 
+def bench_fmus(n_steps: int = 2000) -> dict[str, float]:
+    """Each project FMU alone in our master at its own step: us per step, FMI calls and pythonfmu included."""
+    from fmus.build import build
+    from master.execution import Execution
+    from master.system import System
+
+    out = {}
+    for name, h in (("Chaser", 1e-3), ("Target", 1e-3), ("Orbit", 1.0)):
+        s = System(name, start=0.0, stop=n_steps * h, step=h)
+        s.add("x", build(name))
+        res = Execution(s, "jacobi", []).run()
+        if res.error is not None:
+            raise SystemExit(res.error.message)
+        t0 = time.perf_counter()
+        res = Execution(s, "jacobi", []).run()
+        wall = time.perf_counter() - t0
+        out[f"{name}.fmu in our master, step {h:g} s"] = wall / n_steps * 1e6
+    print(f"FMUs alone in our master ({n_steps} steps, load and initialization included, us per step):")
+    for k, us in out.items():
+        print(f"  {k:40s} {us:8.1f} us")
+    return out
+
+
 def main() -> None:
     bench_chaser()
+    bench_fmus()
 
 
 if __name__ == "__main__":
