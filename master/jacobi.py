@@ -28,17 +28,70 @@ class Jacobi(Algorithm):
             self._plan.append((gathers, sends, steps, pulls, loops))
         self._slaves = wiring.slaves
 
+    def after_initialization(self):
+        super().after_initialization()
+        # io.step exists from here on: bind the steppers, drop the no-op gathers, and where no loop sits between
+        # gathers and sends run them as one list
+        from master.wiring import _noop
+
+        self._fast = []
+        for gathers, sends, steps, pulls, loops in self._plan:
+            gathers = [g for g in gathers if g is not _noop]
+            if not loops:
+                gathers, sends = gathers + sends, []
+            self._fast.append((gathers, loops, sends, [(io.step, m) for io, m in steps], pulls))
+        # single rate, no loop, every call a plain ctypes call: one generated function per macro step
+        pre, loops, _sends, steps, pulls = self._fast[0]
+        if (self.period == 1 and not loops and all(hasattr(c, "raw") for c in pre + pulls)
+                and all(hasattr(f, "raw") for f, _m in steps)):
+            self.step = _generate(pre, steps, pulls)
+
     def step(self, k: int, t: float, h: float) -> None:
-        gathers, sends, steps, pulls, loops = self._plan[k % self.period]
-        for g in gathers:
+        pre, loops, sends, steps, pulls = self._fast[k % self.period]
+        for g in pre:
             g()
         for lb in loops:
             lb.step(t, h, self._slaves)
         for s in sends:
             s()
-        for io, m in steps:
-            io.step(t, h * m)
+        for f, m in steps:
+            f(t, h * m)
         for p in pulls:
             p()
+
+
+def _generate(pre, steps, pulls):
+    """step(k, t, h) as straight-line code: every FMU call inline with its bound ctypes arguments, its status checked
+    right after it (the same order and the same errors as the closures), one Python frame per macro step."""
+    from ctypes import c_double
+
+    env: dict = {"c_double": c_double}
+    lines = ["def step(k, t, h):\n"]
+    i = 0
+
+    def batched(c):
+        nonlocal i
+        fn, args = c.raw
+        env[f"f{i}"], env[f"e{i}"] = fn, c.fail
+        names = []
+        for j, a in enumerate(args):
+            env[f"a{i}_{j}"] = a
+            names.append(f"a{i}_{j}")
+        lines.append(f"    st = f{i}({', '.join(names)})\n    if st > 1:\n        e{i}(st)\n")
+        i += 1
+
+    for c in pre:
+        batched(c)
+    lines.append("    ct = c_double(t)\n    ch = c_double(h)\n")
+    for f, m in steps:
+        fn, comp, yes = f.raw
+        env[f"f{i}"], env[f"e{i}"], env[f"a{i}"], env[f"y{i}"] = fn, f.fail, comp, yes
+        hh = "ch" if m == 1 else f"c_double(h * {m})"
+        lines.append(f"    st = f{i}(a{i}, ct, {hh}, y{i})\n    if st > 1:\n        e{i}(st, t)\n")
+        i += 1
+    for c in pulls:
+        batched(c)
+    exec(compile("".join(lines), "<jacobi step>", "exec"), env)
+    return env["step"]
 
 

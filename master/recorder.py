@@ -52,15 +52,26 @@ class Recorder(Observer):
             self._parts.mkdir(parents=True)
             self._nparts = 0
         # the sample loop: one np.take per value kind
-        takes = [(buf, idx, chunk) for kind, buf, idx, chunk, _p in self.groups if kind != "str"]
+        # a contiguous run of slots (the default: every output, in buffer order) is a plain row copy from a view,
+        # ~0.13 us against ~1.4 us for np.take(..., out=)
+        copies, takes = [], []
+        for kind, buf, idx, chunk, _p in self.groups:
+            if kind == "str":
+                continue
+            if len(idx) and np.all(np.diff(idx) == 1):
+                copies.append((buf[idx[0]:idx[-1] + 1], chunk))
+            else:
+                takes.append((buf, idx, chunk))
         strs = [(buf, idx, chunk) for kind, buf, idx, chunk, _p in self.groups if kind == "str"]
-        self._takes, self._strs = takes, strs
+        self._copies, self._takes, self._strs = copies, takes, strs
 
     def sample(self, k: int, t: float) -> None:
         if k % self.decimation:
             return
         r = self.row
         self.times[r] = t
+        for src, chunk in self._copies:
+            chunk[r] = src
         for buf, idx, chunk in self._takes:
             np.take(buf, idx, out=chunk[r])
         for buf, idx, chunk in self._strs:

@@ -7,7 +7,7 @@ import shutil
 import tempfile
 import weakref
 import zipfile
-from ctypes import POINTER, byref, c_bool, c_double, c_int32, c_uint32, c_void_p
+from ctypes import POINTER, byref, c_bool, c_double, c_int32, c_size_t, c_uint32, c_void_p
 from pathlib import Path
 from typing import Any, Callable
 
@@ -370,6 +370,13 @@ class Slave:
     def _raw(self, fname: str):
         return self.fmu._functions[fname]
 
+    def _bare(self, fname: str):
+        """A private function object for the fast path, without argtypes: ctypes converts nothing, so every argument
+        given to it must be a ctypes instance of the exact C type (c_void_p, c_size_t, c_double, c_int32, ...)."""
+        fn = self.fmu.dll[fname]  # CDLL.__getitem__ makes a new object; fmpy's own (with argtypes) is untouched
+        fn.restype = c_int32
+        return fn
+
     def _fn_name(self, direction: str, kind: str, var=None) -> str:
         if self.version == 2:
             if kind == "i4":
@@ -381,11 +388,13 @@ class Slave:
 
     def _batch(self, direction: str, kind: str, vrs: list[int], array: np.ndarray, sample_var=None):
         """One batched get/set call over `vrs` into/from `array` (a numpy array of the kind's dtype)."""
-        n = len(vrs)
-        vr = (c_uint32 * n)(*vrs)
+        # every argument a ctypes instance of its C type, passed to a function object without argtypes: ctypes
+        # converts nothing per call (~0.3 us less per call than argtypes + Python int/pointer conversion)
+        n = c_size_t(len(vrs))
+        vr = (c_uint32 * len(vrs))(*vrs)
         ptr = array.ctypes.data_as(POINTER(_CTYPE[kind]))
-        fn = self._raw(self._fn_name(direction, kind, sample_var))
-        comp = self.fmu.component
+        fn = self._bare(self._fn_name(direction, kind, sample_var))
+        comp = c_void_p(self.fmu.component)
         fail = self._fail_batch
         if self.version == 2:
             def call():
@@ -398,6 +407,8 @@ class Slave:
                 if st > 1:
                     fail(direction, st, vrs)
         call.array = array  # keep the buffer alive
+        call.raw = (fn, (comp, vr, n, ptr) if self.version == 2 else (comp, vr, n, ptr, n))  # for generated loops
+        call.fail = lambda st: fail(direction, st, vrs)
         return call
 
     def _fail_batch(self, direction: str, status: int, vrs: list[int]):
@@ -421,23 +432,28 @@ class Slave:
             if not hasattr(self, "_me"):
                 self._me = ModelExchangeStepper(self)
             return self._me.step
-        comp = self.fmu.component
+        comp = c_void_p(self.fmu.component)
         failure = self.failure
         if self.version == 2:
-            fn = self._raw("fmi2DoStep")
-            fn.argtypes = [c_void_p, c_double, c_double, c_int32]
+            fn = self._bare("fmi2DoStep")
+            yes = c_int32(1)
 
             def step(t, h):
-                st = fn(comp, t, h, 1)
+                st = fn(comp, c_double(t), c_double(h), yes)
                 if st > 1:
                     raise failure(f"doStep returned {STATUS[st]}", time=t)
+
+            def fail(st, t):
+                raise failure(f"doStep returned {STATUS[st]}", time=t)
+            step.raw, step.fail = (fn, comp, yes), fail  # for generated loops
         else:
-            fn = self._raw("fmi3DoStep")
+            fn = self._bare("fmi3DoStep")
             ev, term, early, last = c_bool(), c_bool(), c_bool(), c_double()
             args = (byref(ev), byref(term), byref(early), byref(last))
+            yes = c_bool(True)
 
             def step(t, h):
-                st = fn(comp, t, h, True, *args)
+                st = fn(comp, c_double(t), c_double(h), yes, *args)
                 if st > 1:
                     raise failure(f"doStep returned {STATUS[st]}", time=t)
                 if term.value:

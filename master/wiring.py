@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import fnmatch
+import math
 from dataclasses import dataclass, field
 from typing import Callable
 
@@ -234,10 +235,11 @@ class Wiring:
         """A fast test, once per step: True when some Real output the master reads is not finite."""
         if "f8" not in self.buf or len(self.buf["f8"]) == 0:
             return lambda: False
-        buf = self.buf["f8"]
-        add = np.add.reduce
-        isfin = np.isfinite
-        return lambda: not isfin(add(buf))
+        # sum() over a memoryview adds the doubles in C without a numpy call: a NaN or +-inf anywhere makes the sum
+        # non-finite (so does an overflow of finite values, as with np.add.reduce before)
+        view = memoryview(self.buf["f8"])
+        isfin = math.isfinite
+        return lambda: not isfin(sum(view))
 
 
 def _noop() -> None:
