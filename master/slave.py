@@ -1,6 +1,7 @@
 """The FMU adapter ("slave"): loads any FMI 2.0/3.0 FMU with fmpy and drives it through the standard's calling sequence."""
 from __future__ import annotations
 
+import atexit
 import ctypes
 import itertools
 import shutil
@@ -341,7 +342,12 @@ class Slave:
             self.phase = "freed"
         finally:
             _BY_ENV.pop(getattr(self, "_env", None), None)
-            shutil.rmtree(self._tmp, ignore_errors=True)
+            if (self._tmp / "resources" / "slavemodule.txt").exists():
+                # a Python FMU's modules stay imported from its resources/ for the life of the process, and a
+                # later FMU may import them from there: remove the unpacked copy only when the process ends
+                atexit.register(shutil.rmtree, self._tmp, ignore_errors=True)
+            else:
+                shutil.rmtree(self._tmp, ignore_errors=True)
 
     # ------------------------------------------------------------------ state
     @property

@@ -160,3 +160,12 @@ def test_bad_connection(tmp_path, native, src, dst, words):
     msg = one_line_error(hils("run", script, "--out", tmp_path / "r"))
     for w in words:
         assert w in msg, msg
+
+
+def test_project_fmus_in_one_process(tmp_path):
+    """Python FMUs in one process share modules imported from the first one's resources/: it must outlive it."""
+    from fmus.build import build
+
+    p = hils("fmus", "check", build("Orbit"), build("Target"), build("Chaser"), "--steps", "3", cwd=tmp_path)
+    assert p.returncode == 0, p.stdout + p.stderr
+    assert p.stdout.count("ok  ") == 9 and "FAIL" not in p.stdout
