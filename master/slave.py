@@ -231,21 +231,14 @@ class Slave:
         text = what + (f": {detail}" if detail else "")
         return HilsError(text, file=str(self.path), component=self.name, variable=variable, time=time)
 
-    def _setter(self, var) -> Callable[[list, list], Any]:
-        t = var.type
-        f = self.fmu
+    def _accessor(self, direction: str, var) -> Callable:
+        """fmpy's slow-path getX/setX for the variable's type ('get' or 'set')."""
         if self.version == 2:
-            return {"Real": f.setReal, "Integer": f.setInteger, "Enumeration": f.setInteger,
-                    "Boolean": f.setBoolean, "String": f.setString}[t]
-        return getattr(f, "set" + (_FN3[self.kind(var)]))
-
-    def _getter(self, var) -> Callable[[list], list]:
-        t = var.type
-        f = self.fmu
-        if self.version == 2:
-            return {"Real": f.getReal, "Integer": f.getInteger, "Enumeration": f.getInteger,
-                    "Boolean": f.getBoolean, "String": f.getString}[t]
-        return getattr(f, "get" + (_FN3[self.kind(var)]))
+            suffix = {"Real": "Real", "Integer": "Integer", "Enumeration": "Integer", "Boolean": "Boolean",
+                      "String": "String"}[var.type]
+        else:
+            suffix = _FN3[self.kind(var)]
+        return getattr(self.fmu, direction + suffix)
 
     def coerce(self, var, value: Any) -> Any:
         """A value of the Python type the variable's FMI type needs, or a HilsError naming it."""
@@ -280,14 +273,14 @@ class Slave:
         var = self.variable(name)
         v = self.coerce(var, value)
         try:
-            self._setter(var)([var.valueReference], [v])
+            self._accessor("set", var)([var.valueReference], [v])
         except Exception as e:
             raise self.failure(f"setting the value {value!r} was refused", e, time=time, variable=name) from e
 
     def get_value(self, name: str) -> Any:
         var = self.variable(name)
         try:
-            return self._getter(var)([var.valueReference])[0]
+            return self._accessor("get", var)([var.valueReference])[0]
         except Exception as e:
             raise self.failure("reading the value failed", e, variable=name) from e
 
@@ -373,8 +366,6 @@ class Slave:
             pass
 
     # ------------------------------------------------------------------ fast path
-    def _raw(self, fname: str):
-        return self.fmu._functions[fname]
 
     def _bare(self, fname: str):
         """A private function object for the fast path, without argtypes: ctypes converts nothing, so every argument

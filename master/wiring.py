@@ -181,7 +181,6 @@ class Wiring:
                 io.gather.append(self._gatherer(lst, arr, idx, srckind, k))
             io.inputs.append(arr)
             io.send.append(s.writer(k, [d.vr for d in dvars], arr, s.vars[dvars[0].name]))
-        io.multiple = 1
         return io
 
     def _gatherer(self, lst, arr, idx, srckind, k):
