@@ -18,9 +18,13 @@ FMUS: dict[str, str] = {
     "Orbit": "fmus.orbit:OrbitAdapter",
     "Target": "fmus.target:TargetAdapter",
     "Chaser": "fmus.chaser:ChaserAdapter",
+    # capture (issue 4)
+    "Controller": "fmus.controller:ControllerAdapter",
+    "RG2": "fmus.rg2:RG2Adapter",
+    "Contact": "fmus.contact:ContactAdapter",
 }
 # third-party packages an FMU's Python code imports from the host (pythonfmu embeds no interpreter)
-REQUIREMENTS = ("numpy", "scipy", "sgp4", "pin", "pythonfmu")
+REQUIREMENTS = ("numpy", "scipy", "sgp4", "pin", "casadi", "pythonfmu")
 _PACKAGES = ("interfaces", "models", "fmus")
 
 

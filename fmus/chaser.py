@@ -2,8 +2,9 @@
 
 Parameters: initial state (p0_H_B, quat0_H_B, v0_B_H, q0_arm, dq0_arm, w0_rw), mode, dt_internal, base_mass,
 base_inertia, rw_mass, rw_inertia_spin, rw_inertia_transverse, rw_tau_max, rw_speed_max, arm_tau_max, tcp_offset.
-Inputs: tau_arm, tau_rw, wrench_base_B, wrench_E. Outputs: every field of models.chaser.ChaserOutputs, by name.
-State: q, v (pinocchio layout) and the time.
+Inputs: tau_arm, tau_rw, wrench_base_B, wrench_E. Outputs: every field of models.chaser.ChaserOutputs, by name, and
+actuator_work (accumulated from models.chaser.simulate).
+State: q, v (pinocchio layout), the actuator work and the time.
 """
 from __future__ import annotations
 
@@ -29,7 +30,7 @@ def _value(port, value: Any) -> Any:
     return float(a[0]) if port.size == 1 else tuple(a.tolist())
 
 
-_OUTPUTS = tuple(port.name for port in CHASER.outputs)
+_OUTPUTS = tuple(port.name for port in CHASER.outputs if port.name != "actuator_work")
 
 
 class ChaserAdapter(ModelAdapter):
@@ -48,21 +49,24 @@ class ChaserAdapter(ModelAdapter):
         self.data = create_data(self.model)
         self.q, self.v = initial_state_from_params(self.model)
         self.t = 0.0
+        self.work = [0.0]
 
     def _write(self, y: Values) -> None:
         out = observe(self.model, self.data, self.q, self.v)
         for name in _OUTPUTS:
             y[name][:] = getattr(out, name)
+        y["actuator_work"][0] = self.work[0]
 
     def initialize(self, t0: float, u: Values, y: Values) -> None:
         self.t = float(t0)
         self.q, self.v = initial_state_from_params(self.model)
+        self.work = [0.0]
         self._write(y)
 
     def step(self, t: float, h: float, u: Values, y: Values) -> None:
         q, v = simulate(self.model, self.data, self.q, self.v, float(t), float(h), self.mode,
                         np.asarray(u["tau_arm"], float), np.asarray(u["tau_rw"], float),
-                        np.asarray(u["wrench_base_B"], float), np.asarray(u["wrench_E"], float))
+                        np.asarray(u["wrench_base_B"], float), np.asarray(u["wrench_E"], float), work=self.work)
         if not (np.isfinite(q).all() and np.isfinite(v).all()):
             raise RuntimeError(f"{CHASER.name}: state is not finite at t = {float(t) + float(h):.6f} s "
                                f"(step from t = {float(t):.6f} s)")
@@ -71,9 +75,10 @@ class ChaserAdapter(ModelAdapter):
         self._write(y)
 
     def get_state(self) -> Any:
-        return {"t": self.t, "q": self.q.tolist(), "v": self.v.tolist()}
+        return {"t": self.t, "q": self.q.tolist(), "v": self.v.tolist(), "work": self.work[0]}
 
     def set_state(self, state: Any) -> None:
         self.t = float(state["t"])
         self.q = np.array(state["q"], dtype=float)
         self.v = np.array(state["v"], dtype=float)
+        self.work = [float(state.get("work", 0.0))]

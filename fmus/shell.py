@@ -27,22 +27,39 @@ def make_slave_class(adapter_cls: type[ModelAdapter]) -> type[Fmi2Slave]:
 
         def __init__(self, **kwargs):
             super().__init__(**kwargs)
+            # One flat array per FMI type holds every scalar; each port's array is a view into it, so the adapter
+            # works on named arrays while get/set of many scalars is one numpy gather or scatter.
+            numeric = [p for p in comp.ports if p.type != "String"]
+            n_vars = sum(p.size for p in comp.ports)
+            self._flat = {t: np.zeros(sum(p.size for p in numeric if p.type == t) + 1, dtype=d)
+                          for t, d in _DTYPE.items()}
+            # value reference -> flat index; a reference of another type points at the spare last slot
+            self._index = {t: np.full(n_vars, self._flat[t].size - 1, dtype=np.intp) for t in _DTYPE}
+            self._flat["Real"][-1] = np.nan
             self.values: dict[str, Any] = {}
+            offset = dict.fromkeys(_DTYPE, 0)
             for p in comp.ports:
-                self.values[p.name] = self._initial(p)
+                if p.type == "String":
+                    self.values[p.name] = [str(p.starts()[0])]
+                else:
+                    o = offset[p.type]
+                    view = self._flat[p.type][o:o + p.size]
+                    view[:] = p.starts()
+                    self.values[p.name] = view
+                    offset[p.type] = o + p.size
                 for i, name in enumerate(p.scalar_names()):
-                    self._register(p, i, name)
+                    vr = self._register(p, i, name)
+                    if p.type != "String":
+                        self._index[p.type][vr] = offset[p.type] - p.size + i
+            self._inputs = self._io("input")
+            self._outputs = self._io("output")
+            self._out_real = np.concatenate([np.arange(p.size) + int(self._index["Real"][self._vr0[p.name]])
+                                             for p in comp.outputs if p.type == "Real"] or [np.zeros(0, np.intp)])
             self.default_experiment = DefaultExperiment(start_time=0.0, stop_time=None, step_size=comp.default_step)
             self.adapter: ModelAdapter | None = None
             self.t0 = 0.0
 
-        @staticmethod
-        def _initial(p: Port):
-            if p.type == "String":
-                return [str(p.starts()[0])]
-            return np.array(p.starts(), dtype=_DTYPE[p.type])
-
-        def _register(self, p: Port, i: int, name: str):
+        def _register(self, p: Port, i: int, name: str) -> int:
             arr = self.values[p.name]
             conv = {"Real": float, "Integer": int, "Boolean": bool, "String": str}[p.type]
 
@@ -56,7 +73,30 @@ def make_slave_class(adapter_cls: type[ModelAdapter]) -> type[Fmi2Slave]:
                       description=p.description or None, getter=get, setter=set_)
             if p.causality in ("parameter", "input"):
                 kw["start"] = conv(p.starts()[i])
-            self.register_variable(_VAR[p.type](name, **kw))
+            var = _VAR[p.type](name, **kw)
+            self.register_variable(var)
+            if i == 0:
+                self.__dict__.setdefault("_vr0", {})[p.name] = var.value_reference
+            return var.value_reference
+
+        # ------------------------------------------------------------------ vectorised get/set (one numpy op per call)
+        def get_real(self, vrs):
+            return self._flat["Real"][self._index["Real"][vrs]].tolist()
+
+        def get_integer(self, vrs):
+            return self._flat["Integer"][self._index["Integer"][vrs]].tolist()
+
+        def get_boolean(self, vrs):
+            return self._flat["Boolean"][self._index["Boolean"][vrs]].tolist()
+
+        def set_real(self, vrs, values):
+            self._flat["Real"][self._index["Real"][vrs]] = values
+
+        def set_integer(self, vrs, values):
+            self._flat["Integer"][self._index["Integer"][vrs]] = values
+
+        def set_boolean(self, vrs, values):
+            self._flat["Boolean"][self._index["Boolean"][vrs]] = values
 
         # ------------------------------------------------------------------ FMI calls
         def setup_experiment(self, start_time: float, stop_time, tolerance):
@@ -84,7 +124,7 @@ def make_slave_class(adapter_cls: type[ModelAdapter]) -> type[Fmi2Slave]:
             # failed initialization, and every later doStep returns an error.
             try:
                 self.adapter = adapter_cls(self._params())
-                self.adapter.initialize(self.t0, self._io("input"), self._io("output"))
+                self.adapter.initialize(self.t0, self._inputs, self._outputs)
             except ParameterError as e:
                 self._fail(f"{comp.name}: {e}")
                 return
@@ -100,6 +140,9 @@ def make_slave_class(adapter_cls: type[ModelAdapter]) -> type[Fmi2Slave]:
             self.log(message, Fmi2Status.error)
 
         def _finite(self, t: float) -> bool:
+            out = self._flat["Real"][self._out_real]
+            if np.isfinite(out).all():
+                return True
             for p in comp.outputs:
                 if p.type == "Real":
                     arr = self.values[p.name]
@@ -114,7 +157,7 @@ def make_slave_class(adapter_cls: type[ModelAdapter]) -> type[Fmi2Slave]:
                 self.log(getattr(self, "failed", f"{comp.name}: not initialized"), Fmi2Status.error)
                 return False
             try:
-                self.adapter.step(current_time, step_size, self._io("input"), self._io("output"))
+                self.adapter.step(current_time, step_size, self._inputs, self._outputs)
             except Exception as e:
                 self.log(f"{comp.name}: step at t={current_time:.9g} s failed: {e}", Fmi2Status.error)
                 return False

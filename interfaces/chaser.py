@@ -72,5 +72,8 @@ CHASER = Component(
         real("gjm", "output", 36, "m/rad, 1", "H",
              description="generalized Jacobian, row-major 6x6: arm rates -> TCP twist in H [linear; angular] at zero "
                          "system momentum, wheels at rest relative to the base"),
+        real("kinetic_energy", "output", 1, "J", description="kinetic energy of the whole chaser, 1/2 v^T M v"),
+        real("actuator_work", "output", 1, "J",
+             description="work done by the arm and wheel motors (and thrusters in mode 2) since t0"),
     ),
 )

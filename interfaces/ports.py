@@ -125,3 +125,25 @@ def real(name: str, causality: str, size: int = 1, unit: str = "", frame: str = 
          description: str = "", source: str = "", variability: str = "") -> Port:
     """Shorthand for a Real port."""
     return Port(name, causality, "Real", size, unit, frame, start, description, variability, source)
+
+
+def load_set(path) -> dict:
+    """A parameter set from models/data ({"name": {"value", "unit", "source"}}), read by path (no models import)."""
+    import json
+    from pathlib import Path
+    return json.loads((Path(__file__).resolve().parent.parent / "models" / "data" / path).read_text())
+
+
+def param(entries: dict, name: str, description: str = "", frame: str = "", variability: str = "") -> Port:
+    """A parameter port whose default, unit and source come from a parameter set entry; the size from the value.
+
+    Integer-valued entries whose unit is "" and whose value is an int become Integer ports; booleans Boolean.
+    """
+    e = entries[name]
+    v = e["value"]
+    if isinstance(v, bool):
+        return Port(name, "parameter", "Boolean", 1, "", frame, v, description, variability, e["source"])
+    if isinstance(v, int) and e.get("unit", "") == "":
+        return Port(name, "parameter", "Integer", 1, "", frame, v, description, variability, e["source"])
+    size = len(v) if isinstance(v, list) else 1
+    return real(name, "parameter", size, e["unit"], frame, v, description, e["source"], variability)

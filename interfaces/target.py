@@ -49,5 +49,6 @@ TARGET = Component(
         real("v_G_H", "output", 6, "m/s, rad/s", "H", description="grasp fixture twist relative to H, in H"),
         real("h_ang_T_H", "output", 3, "N m s", "H",
              description="inertial angular momentum about the target centre of mass, in H axes"),
+        real("kinetic_energy", "output", 1, "J", description="translational (relative to H) plus rotational energy"),
     ),
 )

@@ -30,6 +30,7 @@ class Result:
     wall_s: float = 0.0
     error: HilsError | None = None
     loops: list[list[str]] = field(default_factory=list)
+    stopped_early: bool = False  # an observer's stop condition ended the run before `stop`
 
     @property
     def sim_time_s(self) -> float:
@@ -155,10 +156,14 @@ class Execution:
                 step(k, t, h)
                 t = t0 + (k + 1) * h
                 res.steps_done = k + 1
+                done = False
                 for smp in samples:  # the sample that holds a NaN is recorded too, for the post-mortem
-                    smp(k + 1, t)
+                    done = smp(k + 1, t) or done
                 if nan():
                     self._nan_error(wiring, t)
+                if done:
+                    res.stopped_early = True
+                    break
         except HilsError as e:
             res.error = e.located(time=t)
         except KeyboardInterrupt:

@@ -21,7 +21,8 @@ class RunInfo:
 
 class Observer:
     """Called at start, after every base step (k steps done, t = start + k*h; also k = 0 after initialization),
-    and at stop, also after an error (then `error` is set). The execution loop never changes for a new observer."""
+    and at stop, also after an error (then `error` is set). The execution loop never changes for a new observer.
+    A `sample` that returns True asks the run to end there (a completed run, shorter than its stop time)."""
 
     def start(self, run: RunInfo) -> None:
         pass
@@ -46,3 +47,34 @@ class CallbackObserver(Observer):
     def sample(self, k: int, t: float) -> None:
         if k % self.every == 0:
             self.fn(k, t, self.wiring)
+
+
+class StopWhen(Observer):
+    """Ends the run once a recorded variable has had one of `values` for `hold_s` seconds (e.g. a phase 'done').
+
+    `variable` is COMPONENT.VARIABLE and must be recorded (the default records every output)."""
+
+    def __init__(self, variable: str, values, hold_s: float = 0.0):
+        self.variable, self.values, self.hold_s = variable, {float(v) for v in values}, float(hold_s)
+        self.since: float | None = None
+        self.fired_at: float | None = None
+
+    def start(self, run: RunInfo) -> None:
+        from master.errors import HilsError
+        slots = {name: (kind, pos) for name, kind, pos in run.wiring.columns()}
+        if self.variable not in slots:
+            raise HilsError(f"stop condition: {self.variable} is not a recorded variable",
+                            variable=self.variable)
+        kind, pos = slots[self.variable]
+        self.buf, self.pos = run.wiring.buf[kind], pos
+
+    def sample(self, k: int, t: float) -> bool:
+        if float(self.buf[self.pos]) in self.values:
+            if self.since is None:
+                self.since = t
+            if t - self.since >= self.hold_s - 1e-12:
+                self.fired_at = t
+                return True
+        else:
+            self.since = None
+        return False

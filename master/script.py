@@ -11,6 +11,7 @@ from typing import Any
 
 from master.errors import HilsError
 from master.execution import Execution, Result
+from master.observer import StopWhen
 from master.progress import Progress
 from master.recorder import Recorder
 from master.system import System
@@ -79,10 +80,14 @@ def run_script(path: str | Path, out: str | Path | None = None, sets: list[str] 
     observers = [Recorder(out / "signals.parquet", decimation=getattr(module, "DECIMATION", 1)),
                  Progress(quiet=quiet)]
     observers += list(getattr(module, "observers", lambda d: [])(out))
+    stop_when = getattr(module, "STOP_WHEN", None)  # (COMPONENT.VARIABLE, values, hold_s): end the run early
+    if stop_when is not None:
+        observers.append(StopWhen(*stop_when))
     result = Execution(system, alg, observers, out_dir=out).run()
     summary = {"script": str(path), "system": system.name, "algorithm": alg, "sets": list(sets),
                "sim_time_s": result.sim_time_s, "wall_time_s": result.wall_s, "rtf": result.rtf,
                "steps": result.steps_done, "completed": result.error is None,
+               "stopped_early": result.stopped_early,
                "error": None if result.error is None else result.error.message, "algebraic_loops": result.loops}
     if callable(getattr(module, "summarize", None)) and result.steps_done > 0:
         try:

@@ -19,7 +19,8 @@ from master.errors import HilsError, closest
 STATUS = ["ok", "warning", "discard", "error", "fatal", "pending"]
 
 # logical type -> (numpy dtype kind per FMI version), used to group variables for batched access
-_KIND2 = {"Real": "f8", "Integer": "i4", "Enumeration": "i4", "Boolean": "i4", "String": "str"}
+# FMI 2 Booleans are int32 like Integers but get their own kind "b4": a batch is one fmi2Get/Set call of one type
+_KIND2 = {"Real": "f8", "Integer": "i4", "Enumeration": "i4", "Boolean": "b4", "String": "str"}
 _KIND3 = {"Float64": "f8", "Float32": "f4", "Int8": "i1", "UInt8": "u1", "Int16": "i2", "UInt16": "u2",
           "Int32": "i4", "UInt32": "u4", "Int64": "i8", "UInt64": "u8", "Enumeration": "i8",
           "Boolean": "b1", "String": "str", "Binary": "bin", "Clock": "clock"}
@@ -28,14 +29,15 @@ _LOGICAL = {"Real": "Real", "Float64": "Real", "Float32": "Real", "Integer": "In
             "UInt32": "Integer", "Int64": "Integer", "UInt64": "Integer", "Boolean": "Boolean", "String": "String",
             "Binary": "Binary", "Clock": "Clock"}
 # FMI function suffix per kind
-_FN2 = {"f8": "Real", "i4": None, "str": "String"}  # i4 resolved per variable type (Integer or Boolean)
+_FN2 = {"f8": "Real", "i4": "Integer", "b4": "Boolean", "str": "String"}
 _FN3 = {"f8": "Float64", "f4": "Float32", "i1": "Int8", "u1": "UInt8", "i2": "Int16", "u2": "UInt16",
         "i4": "Int32", "u4": "UInt32", "i8": "Int64", "u8": "UInt64", "b1": "Boolean", "str": "String"}
 _CTYPE = {"f8": ctypes.c_double, "f4": ctypes.c_float, "i1": ctypes.c_int8, "u1": ctypes.c_uint8,
           "i2": ctypes.c_int16, "u2": ctypes.c_uint16, "i4": ctypes.c_int32, "u4": ctypes.c_uint32,
-          "i8": ctypes.c_int64, "u8": ctypes.c_uint64, "b1": ctypes.c_bool}
+          "i8": ctypes.c_int64, "u8": ctypes.c_uint64, "b1": ctypes.c_bool, "b4": ctypes.c_int32}
 NP_DTYPE = {"f8": np.float64, "f4": np.float32, "i1": np.int8, "u1": np.uint8, "i2": np.int16, "u2": np.uint16,
-            "i4": np.int32, "u4": np.uint32, "i8": np.int64, "u8": np.uint64, "b1": np.bool_}
+            "i4": np.int32, "u4": np.uint32, "i8": np.int64, "u8": np.uint64, "b1": np.bool_,
+            "b4": np.int32}
 
 
 _BY_ENV: dict[int, "weakref.ref[Slave]"] = {}
@@ -376,11 +378,7 @@ class Slave:
 
     def _fn_name(self, direction: str, kind: str, var=None) -> str:
         if self.version == 2:
-            if kind == "i4":
-                suffix = "Boolean" if var is not None and var.type == "Boolean" else "Integer"
-            else:
-                suffix = _FN2[kind]
-            return f"fmi2{direction}{suffix}"
+            return f"fmi2{direction}{_FN2[kind]}"
         return f"fmi3{direction}{_FN3[kind]}"
 
     def _batch(self, direction: str, kind: str, vrs: list[int], array: np.ndarray, sample_var=None):

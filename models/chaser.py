@@ -168,10 +168,12 @@ def step(cm: ChaserModel, data: ChaserData, q: np.ndarray, v: np.ndarray, h: flo
 
 def simulate(cm: ChaserModel, data: ChaserData, q: np.ndarray, v: np.ndarray, t: float, duration: float, mode: int,
              tau_arm, tau_rw=None, wrench_base_B=None, wrench_E_H=None, lock_arm: bool = False,
-             dt: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+             dt: float | None = None, work: list | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Advance (q, v) over `duration` with fixed internal steps of at most dt (default dt_internal).
 
-    The inputs may be arrays (held) or callables of time (sampled at the start of each internal step).
+    The inputs may be arrays (held) or callables of time (sampled at the start of each internal step). If `work` is
+    a one-element list, the actuators' work over the interval (wheel and arm motors, thrusters in mode 2: the
+    applied generalized force times the velocity, trapezoidal per internal step) is added to work[0].
     """
     dt = cm.params.dt_internal if dt is None else dt
     n = max(1, int(np.ceil(duration / dt - 1e-9)))
@@ -181,7 +183,10 @@ def simulate(cm: ChaserModel, data: ChaserData, q: np.ndarray, v: np.ndarray, t:
     for i in range(n):
         s = t + i * h
         tau = generalized_forces(cm, v, mode, ev(tau_arm, s), ev(tau_rw, s), ev(wrench_base_B, s))
-        q, v = step(cm, data, q, v, h, tau, ev(wrench_E_H, s), locked)
+        q_new, v_new = step(cm, data, q, v, h, tau, ev(wrench_E_H, s), locked)
+        if work is not None:
+            work[0] += 0.5 * h * float(tau @ (v + v_new))
+        q, v = q_new, v_new
     return q, v
 
 
@@ -245,6 +250,7 @@ class ChaserOutputs:
     h_lin_H: np.ndarray
     h_ang_H: np.ndarray       # about the system COM
     gjm: np.ndarray           # 36, row-major generalized Jacobian
+    kinetic_energy: np.ndarray  # 1, J: 1/2 v^T M v
 
 
 def observe(cm: ChaserModel, data: ChaserData, q: np.ndarray, v: np.ndarray) -> ChaserOutputs:
@@ -267,4 +273,5 @@ def observe(cm: ChaserModel, data: ChaserData, q: np.ndarray, v: np.ndarray) -> 
         p_B_E=BME.translation.copy(), quat_B_E=_quat(BME.rotation),
         p_H_com=com, h_lin_H=h_lin, h_ang_H=h_ang,
         gjm=generalized_jacobian(cm, data, q).reshape(-1),
+        kinetic_energy=np.array([pin.computeKineticEnergy(model, d, q, v)]),
     )

@@ -9,7 +9,7 @@ import numpy as np
 
 from models.cw import clohessy_wiltshire_acceleration
 from models.params import InvalidParameter, load_parameter_set, positive, real_vector, unit_quaternion, values
-from models.rigid_body import (cross, euler_rigid_body_rates, quaternion_kinematics, quaternion_multiply,
+from models.rigid_body import (cross, rotational_kinetic_energy, euler_rigid_body_rates, quaternion_kinematics, quaternion_multiply,
                                quaternion_to_rotation)
 
 PARAMETER_FILE = "target_3u.json"
@@ -159,7 +159,8 @@ def target_outputs(model: TargetModel, x: np.ndarray, n: float) -> dict[str, np.
     """Every Target output from the state: poses of T and G in H, their twists relative to H, body rates, momentum.
 
     Twists v_T_H, v_G_H are [linear, angular] of the frame relative to H, in H; angular = R_H_T w_T - [0, 0, n].
-    h_ang_T_H is the inertial angular momentum about the centre of mass, R_H_T I w_T.
+    h_ang_T_H is the inertial angular momentum about the centre of mass, R_H_T I w_T; kinetic_energy uses the
+    velocity relative to H (inertial when n = 0) and the inertial rates.
     """
     q, w = x[Q], x[W]
     R_H_T = quaternion_to_rotation(q)
@@ -174,4 +175,5 @@ def target_outputs(model: TargetModel, x: np.ndarray, n: float) -> dict[str, np.
         "quat_H_G": quaternion_multiply(q, model.fixture.quat_T_G),
         "v_G_H": np.concatenate((x[V] + cross(w_rel_H, r_T_G_H), w_rel_H)),
         "h_ang_T_H": R_H_T @ (model.I_T * w),
+        "kinetic_energy": np.array([0.5 * model.mass * float(x[V] @ x[V]) + rotational_kinetic_energy(model.I_T, w)]),
     }

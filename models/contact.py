@@ -1,0 +1,180 @@
+"""Gripper-fixture contact: penalty contact of the RG2 fingers and palm with the grasp bar, then a friction-limited grasp.
+
+Frames: the TCP E sits at the finger-tip centre, z_E is the approach direction (out of the gripper), the fingers close
+along y_E and their pads span z_E in [-finger_depth, 0]. The bar lies along x_G through the fixture point G.
+Wrenches are [force, torque] in H; the wrench on the fixture is taken about G, the one on the gripper about E, and the
+two are equal and opposite (same force line), so the contact creates no momentum.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Mapping
+
+import numpy as np
+import pinocchio as pin
+
+from models.params import from_mapping, load_parameter_set, positive, values
+from models.rigid_body import quaternion_to_rotation
+
+
+@dataclass(frozen=True)
+class ContactParams:
+    bar_radius: float         # m
+    bar_half_length: float    # m
+    finger_depth: float       # m
+    finger_half_width: float  # m
+    finger_thickness: float   # m
+    grasp_depth: float        # m
+    k_pen: float              # N/m
+    d_pen: float              # N s/m
+    k_lin: float              # N/m
+    d_lin: float              # N s/m
+    k_rot: float              # N m/rad
+    d_rot: float              # N m s/rad
+    mu: float                 # 1
+    friction_radius: float    # m
+
+
+def load_contact(overrides: Mapping[str, Any] | None = None) -> ContactParams:
+    """Contact parameters from models/data/contact.json with overrides, all checked positive."""
+    v = values(load_parameter_set("contact.json"))
+    v.update({k: float(x) for k, x in (overrides or {}).items()})
+    p = from_mapping(ContactParams, v)
+    for name in ContactParams.__dataclass_fields__:
+        positive(name, getattr(p, name))
+    return p
+
+
+def grasp_pose_G_E(p: ContactParams) -> tuple[np.ndarray, np.ndarray]:
+    """The TCP pose in the fixture frame when grasped: z_E = -z_G (approach against the outward normal), x_E = x_G,
+    the bar at depth grasp_depth between the pads. Returns (p_G_E, R_G_E)."""
+    R = np.diag([1.0, -1.0, -1.0])
+    return R @ np.array([0.0, 0.0, p.grasp_depth]), R
+
+
+@dataclass
+class ContactState:
+    engaged: bool = False
+    rest_p_E_G: np.ndarray = field(default_factory=lambda: np.zeros(3))   # coupling rest pose of G in E (E axes)
+    rest_R_E_G: np.ndarray = field(default_factory=lambda: np.eye(3))
+    dissipated: float = 0.0   # J, damping and slip since t0
+    stored: float = 0.0       # J, potential energy in the springs now
+    slipping: bool = False
+
+
+@dataclass(frozen=True)
+class ContactInputs:
+    p_H_E: np.ndarray
+    R_H_E: np.ndarray
+    v_E_H: np.ndarray  # TCP point velocity, angular velocity, in H
+    p_H_G: np.ndarray
+    R_H_G: np.ndarray
+    v_G_H: np.ndarray  # fixture point velocity, angular velocity, in H
+    width: float       # m, finger opening
+    grip_force: float  # N
+    grasped: bool      # the gripper's grasp-detected flag
+
+
+def inputs_from_ports(u: Mapping[str, np.ndarray]) -> ContactInputs:
+    return ContactInputs(u["p_H_E"], quaternion_to_rotation(u["quat_H_E"] / np.linalg.norm(u["quat_H_E"])), u["v_E_H"],
+                         u["p_H_G"], quaternion_to_rotation(u["quat_H_G"] / np.linalg.norm(u["quat_H_G"])), u["v_G_H"],
+                         float(u["width"][0]), float(u["grip_force"][0]), bool(u["grasped"][0]))
+
+
+def relative_motion(x: ContactInputs) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """G relative to E in E axes: position r, rotation R_E_G, velocity of G seen from E, relative angular velocity."""
+    RT = x.R_H_E.T
+    d = x.p_H_G - x.p_H_E
+    w_E = x.v_E_H[3:6]
+    r = RT @ d
+    vr = RT @ (x.v_G_H[0:3] - x.v_E_H[0:3] - np.cross(w_E, d))
+    wr = RT @ (x.v_G_H[3:6] - w_E)
+    return r, RT @ x.R_H_G, vr, wr
+
+
+def object_width(p: ContactParams, r: np.ndarray, R_E_G: np.ndarray) -> float:
+    """The width the closing fingers stop at: the bar diameter when the bar lies between the pads, else 0 (nothing)."""
+    bar_axis = R_E_G[:, 0]
+    inside_depth = -p.finger_depth + p.bar_radius <= r[2] <= 0.0
+    across = abs(bar_axis[1]) < 0.5  # the bar crosses the closing direction (not pointing between the fingers)
+    along = abs(r[0]) <= p.finger_half_width + p.bar_half_length
+    return 2.0 * p.bar_radius if (inside_depth and across and along) else 0.0
+
+
+def _penalty(p: ContactParams, r, vr, width) -> tuple[np.ndarray, float, float]:
+    """Force on the bar (E axes) from the two fingers and the palm; its spring energy and damping power."""
+    f = np.zeros(3)
+    energy = power = 0.0
+    if abs(r[0]) > p.finger_half_width + p.bar_half_length:
+        return f, 0.0, 0.0
+    if -p.finger_depth <= r[2] + p.bar_radius and r[2] - p.bar_radius <= 0.0:  # bar at the pads' depth
+        for side in (1.0, -1.0):  # finger at y = side * width / 2 pushes the bar towards the centre
+            delta = side * r[1] + p.bar_radius - 0.5 * width
+            if 0.0 < delta < p.finger_thickness + 2.0 * p.bar_radius:  # the bar overlaps this finger's pad
+                rate = side * vr[1]
+                fn = max(p.k_pen * delta + p.d_pen * rate, 0.0)
+                f[1] -= side * fn
+                energy += 0.5 * p.k_pen * delta * delta
+                power += p.d_pen * rate * rate if fn > 0.0 else 0.0
+    delta = -p.finger_depth - (r[2] - p.bar_radius)  # palm
+    if 0.0 < delta < p.finger_thickness + 2.0 * p.bar_radius and abs(r[1]) < 0.5 * width:
+        fn = max(p.k_pen * delta - p.d_pen * vr[2], 0.0)
+        f[2] += fn
+        energy += 0.5 * p.k_pen * delta * delta
+        power += p.d_pen * vr[2] * vr[2] if fn > 0.0 else 0.0
+    return f, energy, power
+
+
+def contact_step(p: ContactParams, s: ContactState, x: ContactInputs, h: float) -> tuple[np.ndarray, np.ndarray]:
+    """Wrenches (on the fixture about G, on the gripper about E, both in H) for the poses x; updates s over h.
+
+    The grasp engages when the gripper reports a grasp and the bar is between the pads; the coupling's rest pose is the
+    relative pose at that moment. Its spring-damper wrench is capped by friction: force by mu * 2 * grip force, torque
+    by mu * 2 * grip force * friction_radius; beyond a cap the rest pose slides (slip) and the spring energy released
+    is counted as dissipated. `s.dissipated` integrates damping power and slip losses; `s.stored` is the spring energy.
+    """
+    r, R_E_G, vr, wr = relative_motion(x)
+    if x.grasped and not s.engaged and object_width(p, r, R_E_G) > 0.0:
+        s.engaged, s.rest_p_E_G, s.rest_R_E_G = True, r.copy(), R_E_G.copy()
+    if s.engaged and not x.grasped:
+        s.engaged = False
+    if s.engaged:
+        e_p = r - s.rest_p_E_G
+        e_R = pin.log3(s.rest_R_E_G.T @ R_E_G)          # in G-rest axes ~ E axes for small errors
+        e_R = s.rest_R_E_G @ e_R                          # to E axes
+        f_s, t_s = -p.k_lin * e_p, -p.k_rot * e_R
+        f_d, t_d = -p.d_lin * vr, -p.d_rot * wr
+        f_cap = p.mu * 2.0 * x.grip_force
+        t_cap = f_cap * p.friction_radius
+        s.slipping = False
+        f, t = f_s + f_d, t_s + t_d
+        nf, nt = np.linalg.norm(f), np.linalg.norm(t)
+        if nf > f_cap:  # slide the rest pose until the spring alone is at the cap along the current force
+            s.slipping = True
+            f = f * (f_cap / nf)
+            e_new = -f / p.k_lin
+            s.dissipated += 0.5 * p.k_lin * (e_p @ e_p - e_new @ e_new)
+            s.rest_p_E_G = r - e_new
+            e_p = e_new
+        if nt > t_cap:
+            s.slipping = True
+            t = t * (t_cap / nt)
+            e_new = -t / p.k_rot
+            s.dissipated += 0.5 * p.k_rot * (e_R @ e_R - e_new @ e_new)
+            s.rest_R_E_G = pin.exp3(-e_new) @ R_E_G
+            e_R = e_new
+        s.stored = 0.5 * p.k_lin * (e_p @ e_p) + 0.5 * p.k_rot * (e_R @ e_R)
+        s.dissipated += h * (p.d_lin * (vr @ vr) + p.d_rot * (wr @ wr))
+        f_E_axes, t_E_axes = f, t
+    else:
+        s.slipping = False
+        f_E_axes, energy, power = _penalty(p, r, vr, x.width)
+        t_E_axes = np.zeros(3)
+        s.stored = energy
+        s.dissipated += h * power
+    F = x.R_H_E @ f_E_axes
+    T_G = x.R_H_E @ t_E_axes
+    wrench_G = np.concatenate([F, T_G])
+    d = x.p_H_G - x.p_H_E
+    wrench_E = np.concatenate([-F, -(T_G + np.cross(d, F))])
+    return wrench_G, wrench_E

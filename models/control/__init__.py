@@ -1,0 +1,1 @@
+"""The capture controller: CasADi prediction model, two-layer MPC, gripper logic, impedance, PD stow, supervisor."""

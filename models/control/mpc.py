@@ -1,0 +1,152 @@
+"""Two-layer MPC: an arm layer tracking the grasp fixture's predicted motion, a base layer holding attitude with the wheels.
+
+Both are condensed linear MPCs re-linearised at every call (real-time iteration): the arm layer plans joint
+accelerations over the horizon with the CasADi prediction model's TCP map (rotation-floating: base not rotating,
+linear momentum zero) linearised at the current joints; the base layer plans wheel torques against the reaction of
+that arm plan (A_L ddq) with the locked-system inertia about the COM. Constraints: joint range, joint speed, joint
+acceleration and joint torque (through M_eff) for the arm; wheel torque and wheel speed for the base. Each QP is
+dense and solved by qpOASES (default) or DAQP through CasADi, warm-started from the previous call.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from models.control.qp import OK, DenseQP, QPResult, max_violation
+
+
+@dataclass(frozen=True)
+class ArmMPCParams:
+    horizon: int            # steps
+    dt: float               # s, MPC step
+    w_pos: float            # 1/m^2, TCP position error weight
+    w_att: float            # 1/rad^2, TCP attitude error weight
+    w_vel: float            # s^2/m^2, TCP twist error weight
+    w_acc: float            # s^4/rad^2, joint acceleration weight
+    q_min: np.ndarray       # rad
+    q_max: np.ndarray       # rad
+    dq_max: np.ndarray      # rad/s
+    ddq_max: np.ndarray     # rad/s^2
+    tau_max: np.ndarray     # N m, arm torque limits (the MPC keeps tau_margin of them)
+    tau_margin: float       # 1, fraction of tau_max the plan may use
+    react_max: float = 0.0  # N m, largest arm reaction torque on the base the plan may cause (the wheels' share)
+    solver: str = "qpoases"
+
+
+@dataclass(frozen=True)
+class BaseMPCParams:
+    horizon: int
+    dt: float               # s
+    w_att: float            # 1/rad^2
+    w_rate: float           # s^2/rad^2
+    w_tau: float            # 1/(N m)^2
+    rw_tau_max: float       # N m
+    rw_speed_max: float     # rad/s
+    rw_inertia: float       # kg m^2, wheel spin inertia
+    solver: str = "qpoases"
+
+
+def _integrator_maps(N: int, dt: float, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Double integrator over N steps of dt with n channels: q_k - q_0 - k dt v_0 = Sq u, v_k - v_0 = Sv u (k=1..N)."""
+    Sq = np.zeros((N * n, N * n))
+    Sv = np.zeros((N * n, N * n))
+    I = np.eye(n)
+    for k in range(1, N + 1):
+        for j in range(k):
+            Sq[(k - 1) * n:k * n, j * n:(j + 1) * n] = (k - j - 0.5) * dt * dt * I
+            Sv[(k - 1) * n:k * n, j * n:(j + 1) * n] = dt * I
+    steps = np.repeat(np.arange(1, N + 1) * dt, n)
+    return Sq, Sv, steps
+
+
+@dataclass
+class ArmPlan:
+    ddq: np.ndarray         # (N, 6) planned joint accelerations
+    q: np.ndarray           # (N, 6) planned joints at k = 1..N
+    dq: np.ndarray          # (N, 6)
+    result: QPResult
+    violation: float        # largest constraint violation of the plan (QP bounds, rows)
+
+
+class ArmMPC:
+    """The arm layer. `solve` takes the measured joints, the linearisation and the desired TCP trajectory."""
+
+    def __init__(self, p: ArmMPCParams):
+        self.p = p
+        N = p.horizon
+        self.Sq, self.Sv, self.steps = _integrator_maps(N, p.dt, 6)
+        self.qp = DenseQP(6 * N, 3 * 6 * N + 3 * N, p.solver)
+
+    def solve(self, q0, dq0, p_E0, J_pos, J_rot, J_vel, M_eff, A_L, p_des, phi_des, v_des) -> ArmPlan:
+        """p_E0: TCP position (H); J_pos, J_rot, J_vel: 3x6, 3x6 and 6x6 maps of joint motion to TCP position,
+        attitude and twist (H); M_eff: joint inertia; A_L: base reaction per joint acceleration (B); p_des (N,3),
+        phi_des (N,3) = log(R_des,k R_E0^T) in H, v_des (N,6): the targets."""
+        p, N = self.p, self.p.horizon
+        Sq, Sv, steps = self.Sq, self.Sv, self.steps
+        dq_lin = np.tile(dq0, N) * steps                          # free-drift part of q_k - q_0
+        Bp = np.kron(np.eye(N), J_pos) @ Sq
+        ap = (np.kron(np.eye(N), J_pos) @ dq_lin) + np.tile(p_E0, N) - p_des.reshape(-1)
+        Br = np.kron(np.eye(N), J_rot) @ Sq
+        ar = (np.kron(np.eye(N), J_rot) @ dq_lin) - phi_des.reshape(-1)
+        Bv = np.kron(np.eye(N), J_vel) @ Sv
+        av = np.tile(J_vel @ dq0, N) - v_des.reshape(-1)
+        H = 2.0 * (p.w_pos * Bp.T @ Bp + p.w_att * Br.T @ Br + p.w_vel * Bv.T @ Bv) + 2.0 * p.w_acc * np.eye(6 * N)
+        g = 2.0 * (p.w_pos * Bp.T @ ap + p.w_att * Br.T @ ar + p.w_vel * Bv.T @ av)
+        q_free = np.tile(q0, N) + dq_lin
+        tau_lim = p.tau_margin * np.tile(p.tau_max, N)
+        react = p.react_max * np.ones(3 * N)
+        A = np.vstack([Sq, Sv, np.kron(np.eye(N), M_eff), np.kron(np.eye(N), A_L)])
+        lba = np.concatenate([np.tile(p.q_min, N) - q_free, -np.tile(p.dq_max, N) - np.tile(dq0, N), -tau_lim, -react])
+        uba = np.concatenate([np.tile(p.q_max, N) - q_free, np.tile(p.dq_max, N) - np.tile(dq0, N), tau_lim, react])
+        lbx, ubx = -np.tile(p.ddq_max, N), np.tile(p.ddq_max, N)
+        r = self.qp.solve(H, g, A, lba, uba, lbx, ubx)
+        viol = max_violation(r.x, A, lba, uba, lbx, ubx) if r.status == OK else float("inf")
+        u = r.x.reshape(N, 6)
+        return ArmPlan(u, (q_free + Sq @ r.x).reshape(N, 6), (np.tile(dq0, N) + Sv @ r.x).reshape(N, 6), r, viol)
+
+
+@dataclass
+class BasePlan:
+    tau: np.ndarray         # (N, 3) planned wheel torques (on the wheels, base gets minus), B axes
+    w: np.ndarray           # (N, 3) planned wheel speeds
+    result: QPResult
+    violation: float
+
+
+class BaseMPC:
+    """The base layer: attitude error theta and rate w_b (B axes) of the locked system, wheel speeds w_rw.
+
+    I_c dw_b/dt = -tau - tau_react (tau_react = A_L ddq from the arm plan), dtheta/dt = w_b, I_s dw_rw/dt = tau.
+    """
+
+    def __init__(self, p: BaseMPCParams):
+        self.p = p
+        N = p.horizon
+        self.Sq, self.Sv, self.steps = _integrator_maps(N, p.dt, 3)
+        self.qp = DenseQP(3 * N, 3 * N, p.solver)
+
+    def solve(self, theta0, w_b0, w_rw0, I_c, tau_react) -> BasePlan:
+        """theta0: attitude error log(R_ref^T R_H_B) in B; tau_react (N,3): arm reaction on the base from the plan."""
+        p, N = self.p, self.p.horizon
+        Ic_inv = np.linalg.inv(I_c)
+        K = np.kron(np.eye(N), -Ic_inv)                     # base angular acceleration per wheel torque
+        d = (K @ tau_react.reshape(-1))                     # ... and from the arm reaction
+        th_free = np.tile(theta0, N) + np.tile(w_b0, N) * self.steps + self.Sq @ d
+        w_free = np.tile(w_b0, N) + self.Sv @ d
+        Bt, Bw = self.Sq @ K, self.Sv @ K
+        H = 2.0 * (p.w_att * Bt.T @ Bt + p.w_rate * Bw.T @ Bw) + 2.0 * p.w_tau * np.eye(3 * N)
+        g = 2.0 * (p.w_att * Bt.T @ th_free + p.w_rate * Bw.T @ w_free)
+        A = self.Sv / p.rw_inertia                          # wheel speed change per wheel torque
+        lba = -p.rw_speed_max - np.tile(w_rw0, N)
+        uba = p.rw_speed_max - np.tile(w_rw0, N)
+        lbx, ubx = -p.rw_tau_max * np.ones(3 * N), p.rw_tau_max * np.ones(3 * N)
+        r = self.qp.solve(H, g, A, lba, uba, lbx, ubx)
+        viol = max_violation(r.x, A, lba, uba, lbx, ubx) if r.status == OK else float("inf")
+        return BasePlan(r.x.reshape(N, 3), (np.tile(w_rw0, N) + A @ r.x).reshape(N, 3), r, viol)
+
+
+def attitude_error(R_ref: np.ndarray, R: np.ndarray) -> np.ndarray:
+    """log(R_ref^T R): rotation vector from the reference to the actual attitude, in the actual frame's parent axes."""
+    return pin.log3(R_ref.T @ R)

@@ -1,0 +1,188 @@
+"""OnRobot Hex-E 6-axis F/T sensor at the UR5e flange: tool weight and inertia, noise, bias, drift, low-pass,
+saturation with overload, tare and gravity compensation."""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Mapping
+
+import numpy as np
+
+from models.devices.noise import make_rng, rng_state, set_rng_state
+from models.params import InvalidParameter, load_parameter_set, positive, real_vector, unit_quaternion, values
+from models.rigid_body import cross, quaternion_to_rotation
+
+# Sensing frame S: flange axes, origin `sensor_offset` out on the flange z (the sensor's tool face). The reading
+# is the load the tool side puts on the sensor, in S, torque about the origin of S:
+#   f_S = R_S_L (f_c + m (g_L - a_com)),    tau_S = R_S_L tau_c + r_tcp x R_S_L f_c + r_com x R_S_L m (g_L - a_com)
+#          - (I dw_S + w_S x I w_S),
+# with the contact wrench (f_c, tau_c about the TCP) in L, g_L = (0, 0, -g), a_com the acceleration of the tool's
+# centre of mass from the flange motion, w_S, dw_S the flange rate and angular acceleration in S.
+# At every sample (sample_rate_hz): raw = reading + bias + drift_rate (t - t0) + noise_std * N(0, 1);
+# y <- y + alpha (raw - y), alpha = 1 - exp(-2 pi cutoff / rate) (cutoff 0: y = raw; y starts at the first raw);
+# reported = y clipped to +-force_range / +-torque_range per axis; overload when a reading or the true load
+# exceeds a range. Compensation: reported - the model weight and inertia of a tool of comp_mass at comp_com_S
+# (from the same measured motion) - the tare offset (the mean of that difference over the first tare_time_s).
+# The compensated wrench is also given at the TCP (torque about the TCP), axes S = TCP axes.
+
+DEVICES_FILE = "devices.json"
+
+
+@dataclass(frozen=True, eq=False)
+class HexEModel:
+    rate_hz: float
+    alpha: float              # 1, low-pass coefficient per sample (1: no filter)
+    ranges: np.ndarray        # (6,) N, N m
+    noise_std: np.ndarray     # (6,)
+    bias: np.ndarray          # (6,)
+    drift_rate: np.ndarray    # (6,)
+    sensor_offset: float      # m
+    tool_mass: float
+    tool_com_S: np.ndarray
+    tool_inertia: np.ndarray  # (3,) principal, S axes
+    p_S_tcp: np.ndarray
+    comp_mass: float
+    comp_com_S: np.ndarray
+    tare_time: float
+    g: float
+    seed: int
+
+
+def default_hexe_parameters() -> dict[str, Any]:
+    return values(load_parameter_set(DEVICES_FILE)["hexe"])
+
+
+def make_hexe(params: Mapping[str, Any] | None = None) -> HexEModel:
+    p = default_hexe_parameters()
+    p.update(params or {})
+    rate = positive("sample_rate_hz", p["sample_rate_hz"])
+    fc = float(p["cutoff_hz"])
+    if not math.isfinite(fc) or fc < 0.0:
+        raise InvalidParameter("cutoff_hz", f"must be >= 0 (0: no filter), got {fc}")
+    alpha = 1.0 if fc == 0.0 else 1.0 - math.exp(-2.0 * math.pi * fc / rate)
+    noise = real_vector("noise_std", p["noise_std"], 6)
+    if np.any(noise < 0.0):
+        raise InvalidParameter("noise_std", f"must be >= 0, got {noise.tolist()}")
+    tare = float(p["tare_time_s"])
+    if not math.isfinite(tare) or tare < 0.0:
+        raise InvalidParameter("tare_time_s", f"must be >= 0, got {tare}")
+    m = positive("tool_mass", p["tool_mass"])
+    cm = float(p["comp_mass"])
+    if not math.isfinite(cm) or cm < 0.0:
+        raise InvalidParameter("comp_mass", f"must be >= 0, got {cm}")
+    I = real_vector("tool_inertia", p["tool_inertia"], 3)
+    if np.any(I < 0.0):
+        raise InvalidParameter("tool_inertia", f"must be >= 0, got {I.tolist()}")
+    off = float(p["sensor_offset"])
+    tcp = float(p["tcp_offset"])
+    make_rng(p["seed"])
+    return HexEModel(rate, alpha,
+                     np.array([positive("force_range", p["force_range"])] * 3 +
+                              [positive("torque_range", p["torque_range"])] * 3),
+                     noise, real_vector("bias", p["bias"], 6), real_vector("drift_rate", p["drift_rate"], 6), off, m,
+                     real_vector("tool_com_S", p["tool_com_S"], 3), I, np.array([0.0, 0.0, tcp - off]), cm,
+                     real_vector("comp_com_S", p["comp_com_S"], 3), tare, positive("gravity", p["gravity"]),
+                     int(p["seed"]))
+
+
+@dataclass
+class HexEState:
+    t0: float
+    k_next: int = 0
+    y: np.ndarray | None = None          # filtered reading (None before the first sample)
+    out: np.ndarray = None               # reported (saturated) reading
+    comp: np.ndarray = None              # compensated
+    tare_sum: np.ndarray = None
+    tare_n: int = 0
+    tare_offset: np.ndarray = None
+    overload: bool = False
+    saturated_axes: int = 0
+    rng: Any = None
+
+    def to_json(self) -> dict:
+        return {"t0": self.t0, "k_next": self.k_next, "y": None if self.y is None else self.y.tolist(),
+                "out": self.out.tolist(), "comp": self.comp.tolist(), "tare_sum": self.tare_sum.tolist(),
+                "tare_n": self.tare_n, "tare_offset": self.tare_offset.tolist(), "overload": self.overload,
+                "saturated_axes": self.saturated_axes, "rng": rng_state(self.rng)}
+
+    def load_json(self, d: dict) -> None:
+        self.t0, self.k_next = float(d["t0"]), int(d["k_next"])
+        self.y = None if d["y"] is None else np.array(d["y"], float)
+        self.out, self.comp = np.array(d["out"], float), np.array(d["comp"], float)
+        self.tare_sum, self.tare_n = np.array(d["tare_sum"], float), int(d["tare_n"])
+        self.tare_offset = np.array(d["tare_offset"], float)
+        self.overload, self.saturated_axes = bool(d["overload"]), int(d["saturated_axes"])
+        set_rng_state(self.rng, d["rng"])
+
+
+def initial_state(model: HexEModel, t0: float = 0.0) -> HexEState:
+    z = np.zeros(6)
+    return HexEState(t0=float(t0), out=z.copy(), comp=z.copy(), tare_sum=z.copy(), tare_offset=z.copy(),
+                     rng=make_rng(model.seed))
+
+
+def tool_load(model: HexEModel, mass: float, com_S: np.ndarray, R_L_S: np.ndarray, v_L_flange: np.ndarray,
+              a_L_flange: np.ndarray, inertia: np.ndarray | None) -> np.ndarray:
+    """Weight and inertial load of a tool (mass at com_S) on the sensor, in S about its origin."""
+    w_L, dw_L = v_L_flange[3:], a_L_flange[3:]
+    r_L = R_L_S @ (com_S + np.array([0.0, 0.0, model.sensor_offset]))  # flange origin -> tool COM, in L
+    a_com = a_L_flange[:3] + cross(dw_L, r_L) + cross(w_L, cross(w_L, r_L))
+    f_S = R_L_S.T @ (mass * (np.array([0.0, 0.0, -model.g]) - a_com))
+    tau = cross(com_S, f_S)
+    if inertia is not None:
+        w_S, dw_S = R_L_S.T @ w_L, R_L_S.T @ dw_L
+        tau = tau - (inertia * dw_S + cross(w_S, inertia * w_S))
+    return np.concatenate((f_S, tau))
+
+
+def sensor_load(model: HexEModel, wrench_contact_L: np.ndarray, R_L_S: np.ndarray, v_L_flange: np.ndarray,
+                a_L_flange: np.ndarray) -> np.ndarray:
+    """The true load on the sensor: contact wrench (at the TCP, in L) plus the tool's weight and inertia, in S."""
+    f_S = R_L_S.T @ wrench_contact_L[:3]
+    tau_S = R_L_S.T @ wrench_contact_L[3:] + cross(model.p_S_tcp, f_S)
+    return np.concatenate((f_S, tau_S)) + tool_load(model, model.tool_mass, model.tool_com_S, R_L_S, v_L_flange,
+                                                    a_L_flange, model.tool_inertia)
+
+
+def to_tcp(model: HexEModel, w_S: np.ndarray) -> np.ndarray:
+    """A wrench in S about its origin, moved to the TCP: tau_tcp = tau_S - p_S_tcp x f."""
+    return np.concatenate((w_S[:3], w_S[3:] - cross(model.p_S_tcp, w_S[:3])))
+
+
+def advance_hexe(model: HexEModel, s: HexEState, t: float, h: float, wrench_contact_L, quat_L_flange,
+                 v_L_flange, a_L_flange) -> None:
+    """Take the samples whose times fall in [t, t + h) with the inputs held."""
+    wc = np.asarray(wrench_contact_L, float)
+    vf, af = np.asarray(v_L_flange, float), np.asarray(a_L_flange, float)
+    if not (np.all(np.isfinite(wc)) and np.all(np.isfinite(vf)) and np.all(np.isfinite(af))):
+        raise RuntimeError(f"Hex-E: inputs not finite at t = {t:.6f} s")
+    R = quaternion_to_rotation(unit_quaternion("quat_L_flange", quat_L_flange))
+    t_end = t + h
+    true = None
+    grav = None
+    while s.t0 + s.k_next / model.rate_hz < t_end - 1e-9:
+        tk = s.t0 + s.k_next / model.rate_hz
+        s.k_next += 1
+        if true is None:
+            true = sensor_load(model, wc, R, vf, af)
+            grav = tool_load(model, model.comp_mass, model.comp_com_S, R, vf, af, model.tool_inertia)
+        raw = true + model.bias + model.drift_rate * (tk - s.t0) + model.noise_std * s.rng.standard_normal(6)
+        s.y = raw if s.y is None else s.y + model.alpha * (raw - s.y)
+        over = np.abs(s.y) > model.ranges
+        s.out = np.clip(s.y, -model.ranges, model.ranges)
+        s.saturated_axes = int(sum(1 << i for i in range(6) if over[i]))
+        s.overload = bool(over.any() or np.any(np.abs(true) > model.ranges))
+        diff = s.out - grav
+        if tk - s.t0 < model.tare_time - 1e-12:
+            s.tare_sum = s.tare_sum + diff
+            s.tare_n += 1
+            s.tare_offset = s.tare_sum / s.tare_n
+            s.comp = np.zeros(6)
+        else:
+            s.comp = diff - s.tare_offset
+
+
+def hexe_outputs(model: HexEModel, s: HexEState) -> dict[str, Any]:
+    return {"wrench_S": s.out.copy(), "wrench_S_comp": s.comp.copy(), "wrench_tcp_comp": to_tcp(model, s.comp),
+            "overload": s.overload, "saturated_axes": s.saturated_axes,
+            "tare_done": bool(s.k_next > 0 and (s.k_next - 1) / model.rate_hz >= model.tare_time - 1e-12)}

@@ -1,0 +1,265 @@
+"""Limited second-order tracking of a streamed reference: exact linear steps, acceleration and speed saturation."""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+# Per axis: a = kp (r - x) + kd (dr - v), with the reference r(tau) = r0 + dr tau linear within a sub-step.
+# In the error coordinates e = r - x, de = dr - v the law is e'' = -kp e - kd de: an undriven linear system whose
+# transition over a sub-step is exp(A dt), A = [[0, 1], [-kp, -kd]] (closed form below), so a sub-step without
+# saturation is exact whatever its length. When |a| would exceed a_max, or |v| v_max, the axis moves with the
+# acceleration clipped to +-a_max (constant over the sub-step) and its speed clipped to +-v_max, both exactly.
+
+
+@dataclass(frozen=True)
+class Transition:
+    """exp(A dt) for A = [[0, 1], [-kp, -kd]]: [[p00, p01], [p10, p11]]."""
+
+    p00: float
+    p01: float
+    p10: float
+    p11: float
+
+
+def transition(kp: float, kd: float, dt: float) -> Transition:
+    """exp(A dt) = e^(sigma dt) [c(dt) I + s(dt) (A - sigma I)], sigma = -kd/2, (A - sigma I)^2 = (kd^2/4 - kp) I:
+    c = cos(w dt), s = sin(w dt)/w for w^2 = kp - kd^2/4 > 0; cosh/sinh above; c = 1, s = dt at critical damping."""
+    sigma = -0.5 * kd
+    beta2 = 0.25 * kd * kd - kp
+    if beta2 < -1e-12 * kp:
+        w = math.sqrt(-beta2)
+        c, s = math.cos(w * dt), math.sin(w * dt) / w
+    elif beta2 > 1e-12 * kp:
+        b = math.sqrt(beta2)
+        c, s = math.cosh(b * dt), math.sinh(b * dt) / b
+    else:
+        c, s = 1.0, dt
+    e = math.exp(sigma * dt)
+    # A - sigma I = [[-sigma, 1], [-kp, -kd - sigma]]
+    return Transition(e * (c - s * sigma), e * s, -e * s * kp, e * (c + s * (-kd - sigma)))
+
+
+def constant_acceleration_step(x: float, v: float, a: float, dt: float, v_max: float) -> tuple[float, float]:
+    """Move dt with acceleration a and the speed clipped at +-v_max (exactly, the limit may be reached mid-step)."""
+    if abs(v) >= v_max and a * v >= 0.0:
+        v = math.copysign(v_max, v)
+        return x + v * dt, v
+    v1 = v + a * dt
+    if v1 > v_max or v1 < -v_max:
+        lim = math.copysign(v_max, v1)
+        tl = (lim - v) / a
+        return x + v * tl + 0.5 * a * tl * tl + lim * (dt - tl), lim
+    return x + v * dt + 0.5 * a * dt * dt, v1
+
+
+def track_step(x: float, v: float, r0: float, dr: float, dt: float, kp: float, kd: float, a_max: float,
+               v_max: float, phi: Transition) -> tuple[float, float, bool]:
+    """One sub-step of the limited tracker; returns (x, v, limited) at the end, limited if a limit was active."""
+    e, de = r0 - x, dr - v
+    a0 = kp * e + kd * de
+    if abs(a0) <= a_max:
+        e1 = phi.p00 * e + phi.p01 * de
+        de1 = phi.p10 * e + phi.p11 * de
+        v1 = dr - de1
+        if abs(kp * e1 + kd * de1) <= a_max and abs(v1) <= v_max:
+            return r0 + dr * dt - e1, v1, False
+    a = a_max if a0 > a_max else (-a_max if a0 < -a_max else a0)
+    x1, v1 = constant_acceleration_step(x, v, a, dt, v_max)
+    return x1, v1, True
+
+
+def brake_step(x: float, v: float, a_brake: float, dt: float) -> tuple[float, float]:
+    """Decelerate at a_brake towards rest and stay there (a protective stop's braking)."""
+    if v == 0.0:
+        return x, 0.0
+    sgn = 1.0 if v > 0.0 else -1.0
+    ts = abs(v) / a_brake
+    if ts >= dt:
+        return x + v * dt - 0.5 * sgn * a_brake * dt * dt, v - sgn * a_brake * dt
+    return x + v * ts - 0.5 * sgn * a_brake * ts * ts, 0.0
+
+
+def second_order_gains(omega_n: float, zeta: float) -> tuple[float, float]:
+    """(kp, kd) of a natural frequency (rad/s) and damping ratio: kp = omega_n^2, kd = 2 zeta omega_n."""
+    return omega_n * omega_n, 2.0 * zeta * omega_n
+
+
+# ------------------------------------------------------------------------------------------------ streamed axes
+# A command stream sampled at `rate_hz` (ticks t0 + k / rate_hz; the input is held over a doStep, so every tick
+# inside one doStep reads the same value), each sample taking effect `latency` later. A sample is accepted as the
+# reference r_k after two checks: clamped to [lo, hi] (fault RANGE) and rate-limited to v_max / rate_hz from the
+# previous accepted sample (fault SPEED, when it asks for more than v_max (1 + speed_tolerance)). As servoJ's `t`
+# argument (one command period), the reference then moves linearly from r_{k-1} to r_k over one period from the
+# sample's effect time t_k, with speed dr_k = (r_k - r_{k-1}) rate_hz, and holds r_k after t_k + 1 / rate_hz.
+# An axis that reaches lo or hi while moving stops there (fault LIMIT). With halt_on_fault the first fault latches
+# a stop: every axis brakes at a_max to rest and holds, commands are ignored until `unlock` (at rest).
+
+FAULT_RANGE = 1   # a command beyond the range was clamped
+FAULT_SPEED = 2   # a command asked for more than the speed limit and was rate-limited
+FAULT_LIMIT = 4   # an axis reached the end of its range while moving and was stopped there
+EPS_T = 1e-9      # s, time tolerance when comparing event times
+
+
+@dataclass(frozen=True, eq=False)
+class StreamedServoParams:
+    """Constant figures of n streamed axes (per-axis tuples)."""
+
+    kp: float                   # 1/s^2, stiffness of the tracking law
+    kd: float                   # 1/s, damping of the tracking law
+    a_max: tuple[float, ...]    # acceleration limits
+    v_max: tuple[float, ...]    # speed limits
+    lo: tuple[float, ...]       # range
+    hi: tuple[float, ...]
+    rate_hz: float              # command sampling rate
+    latency: float              # s, from sampling to effect
+    dt_internal: float          # s, longest sub-step
+    speed_tolerance: float      # 1, relative slack of the speed check (round-off)
+    halt_on_fault: bool
+
+
+@dataclass
+class StreamedServoState:
+    """Everything that evolves; to_json/from_json give an exact JSON round trip."""
+
+    t: float
+    t0: float
+    x: list
+    v: list
+    acc: list
+    k_next: int = 0
+    fifo: list = None           # [[t_eff, [cmd...]], ...]
+    r0: list = None             # reference at t_ref (the previous accepted sample)
+    dr: list = None             # reference speed until t_hold
+    t_ref: float = 0.0
+    t_hold: float = 0.0         # from here the reference holds `target`
+    target: list = None         # the last accepted sample
+    last_cmd: list = None
+    stopped: bool = False
+    fault: int = 0              # latched reason (halt_on_fault) while stopped
+    step_fault: int = 0         # faults during the last advance
+    limited: bool = False       # a tracking limit (a_max, v_max) was active during the last advance
+
+    def to_json(self) -> dict:
+        return {k: getattr(self, k) for k in self.__dataclass_fields__}
+
+    @classmethod
+    def from_json(cls, d: dict) -> "StreamedServoState":
+        s = cls(**d)
+        s.fifo = [[float(a), list(b)] for a, b in s.fifo]
+        return s
+
+
+def servo_initial_state(p: StreamedServoParams, t0: float, x0) -> StreamedServoState:
+    x0 = [float(v) for v in x0]
+    n = len(x0)
+    return StreamedServoState(t=float(t0), t0=float(t0), x=list(x0), v=[0.0] * n, acc=[0.0] * n, k_next=0,
+                              fifo=[], r0=list(x0), dr=[0.0] * n, t_ref=float(t0), t_hold=float(t0),
+                              target=list(x0), last_cmd=list(x0))
+
+
+def _tick_time(p: StreamedServoParams, s: StreamedServoState, k: int) -> float:
+    return s.t0 + k / p.rate_hz
+
+
+def _accept(p: StreamedServoParams, s: StreamedServoState, t_eff: float, cmd: list) -> int:
+    """Check one due command sample against the range and the speed limit; make it the reference."""
+    fault = 0
+    step_max = [vm / p.rate_hz for vm in p.v_max]
+    out = []
+    for i, c in enumerate(cmd):
+        if c > p.hi[i]:
+            c, fault = p.hi[i], fault | FAULT_RANGE
+        elif c < p.lo[i]:
+            c, fault = p.lo[i], fault | FAULT_RANGE
+        d = c - s.last_cmd[i]
+        if abs(d) > step_max[i]:
+            if abs(d) > step_max[i] * (1.0 + p.speed_tolerance):
+                fault |= FAULT_SPEED
+            c = s.last_cmd[i] + math.copysign(step_max[i], d)
+        out.append(c)
+    s.dr = [(c - c0) * p.rate_hz for c, c0 in zip(out, s.last_cmd)]
+    s.r0 = s.last_cmd
+    s.t_ref = t_eff
+    s.t_hold = t_eff + 1.0 / p.rate_hz
+    s.target = out
+    s.last_cmd = out
+    return fault
+
+
+def _integrate(p: StreamedServoParams, s: StreamedServoState, t_a: float, t_b: float) -> int:
+    """Move every axis from t_a to t_b (no event inside); returns FAULT_LIMIT if an axis hit its range."""
+    dt = t_b - t_a
+    if dt <= 0.0:
+        return 0
+    fault = 0
+    n = len(s.x)
+    v_old = list(s.v)
+    if s.stopped:
+        for i in range(n):
+            s.x[i], s.v[i] = brake_step(s.x[i], s.v[i], p.a_max[i], dt)
+    else:
+        phi = transition(p.kp, p.kd, dt)
+        hold = t_a >= s.t_hold - EPS_T
+        tau = t_a - s.t_ref
+        for i in range(n):
+            r, dr = (s.target[i], 0.0) if hold else (s.r0[i] + s.dr[i] * tau, s.dr[i])
+            s.x[i], s.v[i], lim = track_step(s.x[i], s.v[i], r, dr, dt, p.kp, p.kd, p.a_max[i], p.v_max[i], phi)
+            s.limited = s.limited or lim
+    for i in range(n):
+        if s.x[i] > p.hi[i] or s.x[i] < p.lo[i]:
+            s.x[i] = p.hi[i] if s.x[i] > p.hi[i] else p.lo[i]
+            s.v[i] = 0.0
+            fault |= FAULT_LIMIT
+        s.acc[i] = (s.v[i] - v_old[i]) / dt
+    return fault
+
+
+def _fault(p: StreamedServoParams, s: StreamedServoState, f: int) -> None:
+    if not f:
+        return
+    s.step_fault |= f
+    if p.halt_on_fault and not s.stopped:
+        s.stopped = True
+        s.fault = f
+        s.fifo = []
+
+
+def advance_streamed_servo(p: StreamedServoParams, s: StreamedServoState, t: float, h: float, cmd,
+                           unlock: bool = False) -> None:
+    """Advance from t to t + h with the command input `cmd` held; faults of this advance in s.step_fault."""
+    cmd = [float(c) for c in cmd]
+    s.step_fault = 0
+    s.limited = False
+    if s.stopped and unlock and all(v == 0.0 for v in s.v):
+        s.stopped = False
+        s.fault = 0
+        s.fifo = []
+        s.last_cmd = list(s.x)
+        s.r0 = list(s.x)
+        s.target = list(s.x)
+        s.dr = [0.0] * len(s.x)
+        s.t_ref = s.t_hold = t
+    t_end = t + h
+    tau = t
+    while True:
+        while _tick_time(p, s, s.k_next) <= tau + EPS_T and _tick_time(p, s, s.k_next) < t_end - EPS_T:
+            tk = _tick_time(p, s, s.k_next)
+            if not s.stopped:
+                s.fifo.append([tk + p.latency, list(cmd)])
+            s.k_next += 1
+        while s.fifo and s.fifo[0][0] <= tau + EPS_T:
+            t_eff, c = s.fifo.pop(0)
+            if not s.stopped:
+                _fault(p, s, _accept(p, s, t_eff, c))
+        if tau >= t_end - EPS_T:
+            break
+        nxt = min(t_end, tau + p.dt_internal, _tick_time(p, s, s.k_next))
+        if s.fifo:
+            nxt = min(nxt, s.fifo[0][0])
+        if s.t_hold > tau + EPS_T:
+            nxt = min(nxt, s.t_hold)
+        if nxt <= tau + EPS_T:
+            nxt = min(t_end, tau + p.dt_internal)
+        _fault(p, s, _integrate(p, s, tau, nxt))
+        tau = nxt
+    s.t = t_end

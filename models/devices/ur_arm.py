@@ -1,0 +1,168 @@
+"""UR5e / UR10 under servoJ: latency, second-order tracking with lookahead and gain, limits, protective stop."""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Mapping
+
+import numpy as np
+
+from models.devices.servo import (FAULT_LIMIT, FAULT_RANGE, FAULT_SPEED, StreamedServoParams, StreamedServoState,
+                                  advance_streamed_servo, servo_initial_state)
+from models.params import InvalidParameter, load_parameter_set, positive, real_vector, values
+from models.rigid_body import rotation_to_quaternion
+from models.ur_ik import (URKinematics, inverse, pose_from_xyzrpy, point_kinematics, translation_z, ur_fk,
+                          ur_kinematics)
+
+# servoJ(q, t, lookahead_time, gain) as modelled here: the controller projects both the target and the joint
+# forward by the lookahead time and drives the difference with the gain,
+#     ddq = gain [(q_ref + T_la dq_ref) - (q + T_la dq)],
+# i.e. a second-order tracker with kp = gain (1/s^2), kd = gain T_la (1/s): omega_n = sqrt(gain),
+# zeta = T_la sqrt(gain) / 2 (gain 300, T_la 0.1 s: 17.3 rad/s, 0.87). q_ref is the streamed command (sampled at
+# the RTDE rate, delayed by latency_s) held to first order with its implied speed dq_ref; acceleration and speed
+# are limited per joint (ddq_max, dq_max). Commands beyond the joint range are clamped, commands faster than
+# dq_max are rate-limited; both raise the protective stop, which (halt_on_stop) brakes every joint at ddq_max to
+# rest and holds until `unlock`. Codes of fault_code: 1 range, 2 speed, 4 joint reached its range while moving.
+
+ARMS = ("ur5e", "ur10")
+LAB_ARMS_FILE = "lab_arms.json"
+LAB_LAYOUT_FILE = "lab_layout.json"
+DEVICES_FILE = "devices.json"
+LOOKAHEAD_RANGE = (0.03, 0.2)   # s, LAB.md servoJ lookahead_time range
+GAIN_RANGE = (100.0, 2000.0)    # LAB.md servoJ gain range
+
+
+@dataclass(frozen=True, eq=False)
+class URArmModel:
+    """Constant figures of one lab arm."""
+
+    name: str
+    kin: URKinematics
+    servo: StreamedServoParams
+    q0: tuple[float, ...]
+    gain: float
+    lookahead_time: float
+    latency_s: float
+    T_L_base0: np.ndarray     # arm base in L (UR5e: with the rail carriage at s = 0)
+    on_rail: bool
+    tcp_offset: float         # m along the flange z
+    T_F_T: np.ndarray | None  # UR10: the held mock-up body T in the flange frame
+
+
+def default_arm_parameters(name: str) -> dict[str, Any]:
+    """Parameter name -> default value: DH and limits from lab_arms.json, servoJ figures from devices.json,
+    placement from lab_layout.json (UR5e: mount_on_carriage; UR10: base_L)."""
+    if name not in ARMS:
+        raise KeyError(f"no lab arm {name!r}; known: {ARMS}")
+    arm = values(load_parameter_set(LAB_ARMS_FILE)[name])
+    p = {k: arm[k] for k in ("d", "a", "alpha", "q_min", "q_max", "dq_max", "ddq_max", "rtde_hz")}
+    p.update(values(load_parameter_set(DEVICES_FILE)[name]))
+    layout = values(load_parameter_set(LAB_LAYOUT_FILE))
+    if name == "ur5e":
+        p["mount_on_carriage"] = layout["ur5e_mount_on_carriage"]
+    else:
+        p["base_L"] = layout["ur10_base_L"]
+    return p
+
+
+def make_arm(name: str, params: Mapping[str, Any] | None = None) -> URArmModel:
+    """Check parameters (defaults for those not given) and build the arm model; InvalidParameter names the bad one."""
+    p = default_arm_parameters(name)
+    p.update(params or {})
+    kin = ur_kinematics(name, p["d"], p["a"], p["alpha"], p["q_min"], p["q_max"], p["dq_max"], p["ddq_max"])
+    gain = positive("gain", p["gain"])
+    if not GAIN_RANGE[0] <= gain <= GAIN_RANGE[1]:
+        raise InvalidParameter("gain", f"servoJ gain must lie in {list(GAIN_RANGE)}, got {gain}")
+    la = positive("lookahead_time", p["lookahead_time"])
+    if not LOOKAHEAD_RANGE[0] <= la <= LOOKAHEAD_RANGE[1]:
+        raise InvalidParameter("lookahead_time", f"servoJ lookahead_time must lie in {list(LOOKAHEAD_RANGE)} s, "
+                                                 f"got {la}")
+    latency = float(p["latency_s"])
+    if not math.isfinite(latency) or latency < 0.0:
+        raise InvalidParameter("latency_s", f"must be >= 0, got {latency}")
+    rate = positive("rtde_hz", p["rtde_hz"])
+    dt = positive("dt_internal", p["dt_internal"])
+    tol = float(p["speed_tolerance"])
+    if not math.isfinite(tol) or tol < 0.0:
+        raise InvalidParameter("speed_tolerance", f"must be >= 0, got {tol}")
+    q0 = real_vector("q0", p["q0"], 6)
+    if np.any(q0 < np.array(kin.q_min)) or np.any(q0 > np.array(kin.q_max)):
+        raise InvalidParameter("q0", f"initial joints {q0.tolist()} outside the joint range")
+    servo = StreamedServoParams(kp=gain, kd=gain * la, a_max=kin.ddq_max, v_max=kin.dq_max, lo=kin.q_min,
+                                hi=kin.q_max, rate_hz=rate, latency=latency, dt_internal=dt, speed_tolerance=tol,
+                                halt_on_fault=bool(np.asarray(p["halt_on_stop"]).reshape(-1)[0]))
+    tcp = float(p["tcp_offset"])
+    if not math.isfinite(tcp) or tcp < 0.0:
+        raise InvalidParameter("tcp_offset", f"must be >= 0, got {tcp}")
+    if name == "ur5e":
+        base = pose_from_xyzrpy(real_vector("mount_on_carriage", p["mount_on_carriage"], 6))
+        T_F_T = None
+    else:
+        base = pose_from_xyzrpy(real_vector("base_L", p["base_L"], 6))
+        T_F_T = pose_from_xyzrpy(real_vector("grasp_F_T", p["grasp_F_T"], 6))
+    return URArmModel(name, kin, servo, tuple(q0.tolist()), gain, la, latency, base, name == "ur5e", tcp, T_F_T)
+
+
+def initial_state(model: URArmModel, t0: float = 0.0) -> StreamedServoState:
+    return servo_initial_state(model.servo, t0, model.q0)
+
+
+def advance_arm(model: URArmModel, state: StreamedServoState, t: float, h: float, q_cmd, unlock: bool = False) -> None:
+    """Advance the arm from t to t + h with the command q_cmd held (sampled at the RTDE ticks inside)."""
+    q_cmd = np.asarray(q_cmd, dtype=float)
+    if q_cmd.shape != (6,) or not np.all(np.isfinite(q_cmd)):
+        raise RuntimeError(f"{model.name}: q_cmd must be 6 finite values at t = {t:.6f} s, got {q_cmd.tolist()}")
+    advance_streamed_servo(model.servo, state, t, h, q_cmd.tolist(), unlock)
+
+
+def base_pose(model: URArmModel, rail_s: float = 0.0) -> np.ndarray:
+    """The arm base in L: UR5e on the carriage at rail position s (the rail point (s, 0, 0)), UR10 fixed."""
+    T = model.T_L_base0.copy()
+    if model.on_rail:
+        T[0, 3] += rail_s
+    return T
+
+
+def arm_outputs(model: URArmModel, state: StreamedServoState, rail_s: float = 0.0, rail_ds: float = 0.0,
+                rail_dds: float = 0.0) -> dict[str, Any]:
+    """Measured joints, speeds, accelerations; flange and TCP (UR10: mock-up) pose, twist and acceleration in L;
+    protective stop and fault code. Twists are [linear velocity of the frame origin, angular velocity], in L."""
+    q, dq, ddq = state.x, state.v, state.acc
+    T_B = base_pose(model, rail_s)
+    R_LB = T_B[:3, :3]
+    T_F = T_B @ ur_fk(model.kin, q)
+    out: dict[str, Any] = {"q": np.array(q), "dq": np.array(dq), "ddq": np.array(ddq)}
+    base_v = np.array([rail_ds, 0.0, 0.0]) if model.on_rail else np.zeros(3)
+    base_a = np.array([rail_dds, 0.0, 0.0]) if model.on_rail else np.zeros(3)
+
+    def frame(prefix: str, T_F_X: np.ndarray) -> None:
+        T_L_X = T_F @ T_F_X
+        _, v, a, w, dw = point_kinematics(model.kin, q, dq, ddq, T_F_X[:3, 3])
+        out[f"p_L_{prefix}"] = T_L_X[:3, 3].copy()
+        out[f"quat_L_{prefix}"] = rotation_to_quaternion(T_L_X[:3, :3])
+        out[f"v_L_{prefix}"] = np.concatenate((R_LB @ v + base_v, R_LB @ w))
+        out[f"a_L_{prefix}"] = np.concatenate((R_LB @ a + base_a, R_LB @ dw))
+
+    frame("flange", np.eye(4))
+    frame("tcp", translation_z(model.tcp_offset))
+    if model.T_F_T is not None:
+        frame("mockup", model.T_F_T)
+    stopped = state.stopped if model.servo.halt_on_fault else bool(state.step_fault)
+    out["protective_stop"] = bool(stopped)
+    out["fault_code"] = int(state.fault if model.servo.halt_on_fault else state.step_fault)
+    out["limited"] = bool(state.limited)
+    return out
+
+
+def tcp_in_lab(model: URArmModel, q, rail_s: float = 0.0) -> np.ndarray:
+    """TCP pose in L of joints q (and rail position s for the UR5e), 4x4."""
+    return base_pose(model, rail_s) @ ur_fk(model.kin, q) @ translation_z(model.tcp_offset)
+
+
+def flange_target_in_base(model: URArmModel, T_L_F: np.ndarray, rail_s: float = 0.0) -> np.ndarray:
+    """A flange pose in L seen from the arm base (for the inverse kinematics)."""
+    return inverse(base_pose(model, rail_s)) @ T_L_F
+
+
+FAULTS = {FAULT_RANGE: "joint command beyond the range (clamped)", FAULT_SPEED: "joint command faster than dq_max "
+          "(rate-limited)", FAULT_LIMIT: "joint reached the end of its range while moving"}

@@ -1,0 +1,429 @@
+"""Hybrid HIL lab mapping: simulated chaser-TCP and target motion relative to the chaser base -> rail, UR5e and
+UR10 targets; measured joints, rail and Hex-E wrench -> measured relative pose and contact wrenches."""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Mapping
+
+import numpy as np
+
+from models.params import InvalidParameter, load_parameter_set, positive, real_vector, unit_quaternion, values
+from models.rigid_body import cross, quaternion_to_rotation, rotation_to_quaternion
+from models.target import load_fixtures
+from models.ur_ik import (URKinematics, inverse, nearest_solution, pose, pose_from_xyzrpy, rpy_to_rotation,
+                          translation_z, unwrap_near, ur_fk, ur_frames, ur_ik, ur_kinematics)
+
+# Frames. The simulation gives the chaser TCP E and the target fixture G relative to the chaser base B
+# (T_B_G = T_H_B^-1 T_H_G). The lab holds a virtual chaser base B: orientation R_L_B (rpy_L_B), y and z fixed
+# (yz_L_B), x sliding so that the fixture stays at x_L = x_L_G: p_L_B = (x_L_G - (R_L_B p_B_G)_x, y, z). Then the
+# UR5e TCP must be at T_L_B T_B_E and the mock-up fixture at T_L_B T_B_G, so the lab's relative pose TCP -> G is
+# the simulated E -> G exactly; the rail absorbs the along-rail separation, the UR10 the rest of the target's
+# motion relative to B.
+# UR10: the flange target T_L_B T_B_G T_T_G^-1 T_F_T^-1 (fixture in the body, grasp transform), analytic IK, the
+# branch nearest the previous command (at start: nearest q_ur10_ref).
+# UR5e + rail (7 DOF for 6): the rail position s is the redundancy. Each call evaluates the cost
+#   J(s) = w_shoulder / (m_sh^2 + eps) + w_elbow / (sin^2 q3 + eps) + w_wrist / (sin^2 q5 + eps)
+#          + w_limits sum (q_i / q_max_i)^8 + w_travel ((s - L/2) / (L/2))^8
+# of the UR5e IK (branch nearest the previous command) at the predicted s_c = s + v h and s_c +- redundancy_step,
+# takes the Newton step to the parabola's minimum (at most redundancy_reach), and moves the rail towards it with
+# speed (s* - s) / redundancy_time, limited to speed_margin of the rail's speed and acceleration, braking in time
+# for the travel [rail_margin, L - rail_margin]. The UR5e IK at the new s then gives the joint targets, so the
+# commanded lab pose is exact. At start the rail position comes from a grid search over the travel (or rail_s0).
+# A joint target that would move faster than speed_margin dq_max is not passed on: the command moves at that
+# speed towards it and the arm is flagged. No IK solution: the previous command is held; the UR5e is flagged as
+# 3 (rail) when the pose is reachable with the carriage beside the wrist point but not from the commanded s,
+# else 1. workspace_violation: 0 none, 1 UR5e, 2 UR10, 3 rail (first of UR5e, UR10, rail in that order);
+# violation_mask: 1 UR5e, 2 UR10, 4 rail.
+# Lab to sim: measured UR5e joints + rail and UR10 joints through forward kinematics give the lab TCP and fixture,
+# hence T_E_G (the same in lab and simulation), and through the virtual base T_B_E, T_B_G; the fixture in H is
+# T_H_B T_B_E(sim) T_E_G(meas). The Hex-E's compensated wrench at the TCP (TCP axes = E axes) acts on the chaser
+# TCP: rotated by R_H_E into H; the target gets the opposite, moved to G.
+
+LAB_ARMS_FILE = "lab_arms.json"
+LAB_LAYOUT_FILE = "lab_layout.json"
+DEVICES_FILE = "devices.json"
+TARGET_FILE = "target_3u.json"
+ARM_FIELDS = ("d", "a", "alpha", "q_min", "q_max", "dq_max", "ddq_max")
+NONE, UR5E, UR10, RAIL = 0, 1, 2, 3
+MASK = {UR5E: 1, UR10: 2, RAIL: 4}
+
+
+@dataclass(frozen=True, eq=False)
+class LabMappingModel:
+    ur5e: URKinematics
+    ur10: URKinematics
+    T_C_U5: np.ndarray        # UR5e base relative to the rail point (s, 0, 0)
+    T_L_U10: np.ndarray
+    tcp5: float
+    T_F10_T: np.ndarray       # mock-up body in the UR10 flange
+    T_T_G: np.ndarray         # the fixture in the body
+    R_L_B: np.ndarray
+    yz_L_B: np.ndarray
+    x_L_G: float
+    rail_length: float
+    rail_v: float             # speed_margin * rail speed limit
+    rail_a: float             # speed_margin * rail acceleration limit
+    rail_margin: float
+    speed_margin: float
+    w: tuple[float, float, float, float, float]   # shoulder, elbow, wrist, limits, travel
+    w_ref: float
+    eps: float
+    tau: float
+    fd_step: float
+    reach: float
+    rail_s0: float
+    grid: int
+    q5_ref: tuple[float, ...]
+    q10_ref: tuple[float, ...]
+    # derived constants of the UR5e-on-rail inverse: flange p in the UR5e base = R_c^T (p_L - s e_x - p_c)
+    Rc_T: np.ndarray = field(default=None)
+    dpds: tuple[float, float, float] = field(default=None)
+
+
+def default_lab_mapping_parameters() -> dict[str, Any]:
+    """Parameter name -> default: arms (ur5e_*, ur10_*) from lab_arms.json, placements and rail from
+    lab_layout.json, tool, grasp and rail acceleration from devices.json, the rest from its lab_mapping set."""
+    arms = load_parameter_set(LAB_ARMS_FILE)
+    p: dict[str, Any] = {}
+    for arm in ("ur5e", "ur10"):
+        for k in ARM_FIELDS:
+            p[f"{arm}_{k}"] = arms[arm][k]["value"]
+    layout = values(load_parameter_set(LAB_LAYOUT_FILE))
+    dev = load_parameter_set(DEVICES_FILE)
+    p.update({"ur5e_mount_on_carriage": layout["ur5e_mount_on_carriage"], "ur10_base_L": layout["ur10_base_L"],
+              "rail_length": layout["rail_length"], "rail_speed_max": layout["rail_speed_max"],
+              "rail_a_max": dev["rail"]["a_max"]["value"], "ur5e_tcp_offset": dev["ur5e"]["tcp_offset"]["value"],
+              "ur10_grasp_F_T": dev["ur10"]["grasp_F_T"]["value"]})
+    p.update(values(dev["lab_mapping"]))
+    return p
+
+
+def make_lab_mapping(params: Mapping[str, Any] | None = None) -> LabMappingModel:
+    p = default_lab_mapping_parameters()
+    p.update(params or {})
+    k5 = ur_kinematics("ur5e", *(p[f"ur5e_{k}"] for k in ARM_FIELDS), prefix="ur5e_")
+    k10 = ur_kinematics("ur10", *(p[f"ur10_{k}"] for k in ARM_FIELDS), prefix="ur10_")
+    fixtures = load_fixtures(load_parameter_set(TARGET_FILE))
+    try:
+        fid = int(np.asarray(p["fixture"]).reshape(-1)[0])
+    except (TypeError, ValueError) as e:
+        raise InvalidParameter("fixture", f"not an integer: {p['fixture']!r}") from e
+    if fid not in fixtures:
+        raise InvalidParameter("fixture", f"no grasp fixture {fid}; known: {sorted(fixtures)}")
+    fx = fixtures[fid]
+    margin = float(p["rail_margin"])
+    L = positive("rail_length", p["rail_length"])
+    if not 0.0 <= margin < L / 2:
+        raise InvalidParameter("rail_margin", f"must lie in [0, L/2), got {margin}")
+    sm = positive("speed_margin", p["speed_margin"])
+    if sm > 1.0:
+        raise InvalidParameter("speed_margin", f"must be <= 1, got {sm}")
+    weights = []
+    for n in ("w_shoulder", "w_elbow", "w_wrist", "w_limits", "w_travel", "w_ref"):
+        v = float(p[n])
+        if not math.isfinite(v) or v < 0.0:
+            raise InvalidParameter(n, f"must be >= 0, got {v}")
+        weights.append(v)
+    s0 = float(p["rail_s0"])
+    if s0 >= 0.0 and not margin <= s0 <= L - margin:
+        raise InvalidParameter("rail_s0", f"must be < 0 (search) or in [{margin}, {L - margin}] m, got {s0}")
+    grid = int(p["start_grid"])
+    if grid < 2:
+        raise InvalidParameter("start_grid", f"must be >= 2, got {grid}")
+    tcp = float(p["ur5e_tcp_offset"])
+    if not math.isfinite(tcp) or tcp < 0.0:
+        raise InvalidParameter("ur5e_tcp_offset", f"must be >= 0, got {tcp}")
+    T_C_U5 = pose_from_xyzrpy(real_vector("ur5e_mount_on_carriage", p["ur5e_mount_on_carriage"], 6))
+    Rc_T = T_C_U5[:3, :3].T.copy()
+    q5r = real_vector("q_ur5e_ref", p["q_ur5e_ref"], 6)
+    q10r = real_vector("q_ur10_ref", p["q_ur10_ref"], 6)
+    return LabMappingModel(
+        ur5e=k5, ur10=k10, T_C_U5=T_C_U5,
+        T_L_U10=pose_from_xyzrpy(real_vector("ur10_base_L", p["ur10_base_L"], 6)), tcp5=tcp,
+        T_F10_T=pose_from_xyzrpy(real_vector("ur10_grasp_F_T", p["ur10_grasp_F_T"], 6)),
+        T_T_G=pose(quaternion_to_rotation(fx.quat_T_G), fx.p_T_G),
+        R_L_B=rpy_to_rotation(real_vector("rpy_L_B", p["rpy_L_B"], 3)),
+        yz_L_B=real_vector("yz_L_B", p["yz_L_B"], 2), x_L_G=float(real_vector("x_L_G", p["x_L_G"], 1)[0]),
+        rail_length=L, rail_v=sm * positive("rail_speed_max", p["rail_speed_max"]),
+        rail_a=sm * positive("rail_a_max", p["rail_a_max"]), rail_margin=margin, speed_margin=sm,
+        w=tuple(weights[:5]), w_ref=weights[5], eps=positive("sing_eps", p["sing_eps"]),
+        tau=positive("redundancy_time", p["redundancy_time"]), fd_step=positive("redundancy_step", p["redundancy_step"]),
+        reach=positive("redundancy_reach", p["redundancy_reach"]), rail_s0=s0, grid=grid,
+        q5_ref=tuple(q5r.tolist()), q10_ref=tuple(q10r.tolist()), Rc_T=Rc_T,
+        dpds=tuple((-Rc_T[:, 0]).tolist()))
+
+
+@dataclass
+class LabMappingState:
+    """The last commands (rail position and speed, joints) and the current virtual base."""
+
+    started: bool = False
+    s: float = 0.0
+    v: float = 0.0
+    q5: list = field(default_factory=lambda: [0.0] * 6)
+    q10: list = field(default_factory=lambda: [0.0] * 6)
+    p_L_B: list = field(default_factory=lambda: [0.0, 0.0, 0.0])
+
+    def to_json(self) -> dict:
+        return {"started": self.started, "s": self.s, "v": self.v, "q5": list(self.q5), "q10": list(self.q10),
+                "p_L_B": list(self.p_L_B)}
+
+    @classmethod
+    def from_json(cls, d: dict) -> "LabMappingState":
+        return cls(bool(d["started"]), float(d["s"]), float(d["v"]), [float(x) for x in d["q5"]],
+                   [float(x) for x in d["q10"]], [float(x) for x in d["p_L_B"]])
+
+
+# ------------------------------------------------------------------------------------------------- helpers
+
+def _pose_of(p, quat, name: str) -> np.ndarray:
+    return pose(quaternion_to_rotation(unit_quaternion(name, quat)), np.asarray(p, float))
+
+
+def virtual_base(model: LabMappingModel, p_B_G: np.ndarray) -> np.ndarray:
+    """T_L_B: the virtual chaser base in the lab for the current fixture position p_B_G."""
+    x = model.x_L_G - float(model.R_L_B[0] @ p_B_G)
+    return pose(model.R_L_B, [x, model.yz_L_B[0], model.yz_L_B[1]])
+
+
+def lab_targets(model: LabMappingModel, T_B_E: np.ndarray, T_B_G: np.ndarray) -> tuple[np.ndarray, ...]:
+    """(T_L_B, T_L_E, T_L_G, T_L_T, T_L_F5, T_L_F10): virtual base, UR5e TCP, fixture, mock-up body, flanges."""
+    T_L_B = virtual_base(model, T_B_G[:3, 3])
+    T_L_E = T_L_B @ T_B_E
+    T_L_G = T_L_B @ T_B_G
+    T_L_T = T_L_G @ inverse(model.T_T_G)
+    return T_L_B, T_L_E, T_L_G, T_L_T, T_L_E @ translation_z(-model.tcp5), T_L_T @ inverse(model.T_F10_T)
+
+
+def ur5e_base(model: LabMappingModel, s: float) -> np.ndarray:
+    T = model.T_C_U5.copy()
+    T[0, 3] += s
+    return T
+
+
+def _flange_in_ur5e_base(model: LabMappingModel, R_b: list, p0: tuple, s: float) -> list:
+    """T_U5_F as nested lists for a rail position s (R_b, p0 precomputed for the flange target)."""
+    d = model.dpds
+    return [[R_b[0][0], R_b[0][1], R_b[0][2], p0[0] + s * d[0]],
+            [R_b[1][0], R_b[1][1], R_b[1][2], p0[1] + s * d[1]],
+            [R_b[2][0], R_b[2][1], R_b[2][2], p0[2] + s * d[2]]]
+
+
+def arm_cost(model: LabMappingModel, kin: URKinematics, q) -> float:
+    """Singularity and joint-range terms of the redundancy cost."""
+    o, _, _ = ur_frames(kin, q)
+    reach = abs(kin.a[1]) + abs(kin.a[2])
+    sh = (o[5][0] ** 2 + o[5][1] ** 2 - kin.d[3] ** 2) / (reach * reach)
+    s3, s5 = math.sin(q[2]), math.sin(q[4])
+    w = model.w
+    lim = 0.0
+    for x, hi, lo in zip(q, kin.q_max, kin.q_min):
+        r = x / (hi if x >= 0.0 else -lo)
+        r2 = r * r
+        lim += r2 * r2 * r2 * r2
+    return w[0] / (sh * sh + model.eps) + w[1] / (s3 * s3 + model.eps) + w[2] / (s5 * s5 + model.eps) + w[3] * lim
+
+
+def travel_cost(model: LabMappingModel, s: float) -> float:
+    half = 0.5 * model.rail_length
+    r = (s - half) / half
+    r2 = r * r
+    return model.w[4] * r2 * r2 * r2 * r2
+
+
+def _ur5e_at(model: LabMappingModel, R_b, p0, s: float, q_ref) -> tuple[tuple | None, float]:
+    """The UR5e IK branch nearest q_ref with the carriage at s, and its cost (inf if none)."""
+    sols = ur_ik(model.ur5e, _flange_in_ur5e_base(model, R_b, p0, s), q_ref[5])
+    q, _ = nearest_solution(sols, q_ref, model.ur5e.q_min, model.ur5e.q_max)
+    if q is None:
+        return None, math.inf
+    return q, arm_cost(model, model.ur5e, q) + travel_cost(model, s)
+
+
+def _start_search(model: LabMappingModel, R_b, p0) -> tuple[float, tuple | None]:
+    """Rail position and UR5e branch at start: over the grid (or rail_s0), every branch, least cost + w_ref
+    |q - q_ref|^2."""
+    lo, hi = model.rail_margin, model.rail_length - model.rail_margin
+    grid = [model.rail_s0] if model.rail_s0 >= 0.0 else [lo + (hi - lo) * i / (model.grid - 1) for i in range(model.grid)]
+    best = (math.inf, grid[0], None)
+    for s in grid:
+        for sol in ur_ik(model.ur5e, _flange_in_ur5e_base(model, R_b, p0, s), model.q5_ref[5]):
+            if sol is None:
+                continue
+            q = unwrap_near(sol, model.q5_ref, model.ur5e.q_min, model.ur5e.q_max)
+            if q is None:
+                continue
+            c = arm_cost(model, model.ur5e, q) + travel_cost(model, s) + model.w_ref * sum(
+                (a - b) ** 2 for a, b in zip(q, model.q5_ref))
+            if c < best[0]:
+                best = (c, s, q)
+    return best[1], best[2]
+
+
+def _rate_limit(q_new, q_old, dq_max, h: float, margin: float) -> tuple[list, bool]:
+    """Move q_old towards q_new by at most margin dq_max h per joint; (q, whether it was limited)."""
+    out, limited = [], False
+    for a, b, vm in zip(q_new, q_old, dq_max):
+        step = margin * vm * h
+        d = a - b
+        if abs(d) > step:
+            limited = True
+            a = b + math.copysign(step, d)
+        out.append(a)
+    return out, limited
+
+
+def _rail_motion(model: LabMappingModel, s: float, v: float, s_star: float, h: float) -> tuple[float, float]:
+    """The next rail command towards s_star: speed (s* - s) / tau within speed, acceleration and braking limits."""
+    lo, hi = model.rail_margin, model.rail_length - model.rail_margin
+    v_des = (s_star - s) / model.tau
+    # brake in time for the end of travel and for the goal itself
+    for dist, sgn in ((hi - s, 1.0), (s - lo, -1.0)):
+        vb = math.sqrt(2.0 * model.rail_a * max(dist, 0.0))
+        if sgn * v_des > vb:
+            v_des = sgn * vb
+    v_des = max(-model.rail_v, min(model.rail_v, v_des))
+    dv = model.rail_a * h
+    v_new = max(v - dv, min(v + dv, v_des))
+    s_new = s + v_new * h
+    if s_new > hi or s_new < lo:
+        s_new = min(hi, max(lo, s_new))
+        v_new = (s_new - s) / h
+    return s_new, v_new
+
+
+# ------------------------------------------------------------------------------------------------- sim to lab
+
+@dataclass
+class SimToLab:
+    rail_s_cmd: float
+    q_ur5e_cmd: list
+    q_ur10_cmd: list
+    workspace_violation: int
+    violation_mask: int
+    T_L_B: np.ndarray
+    T_L_E: np.ndarray
+    T_L_T: np.ndarray
+
+
+def sim_to_lab(model: LabMappingModel, state: LabMappingState, h: float, p_B_E, quat_B_E, p_H_B, quat_H_B,
+               p_H_G, quat_H_G) -> SimToLab:
+    """Rail and joint targets reproducing the simulated E -> G relative pose; updates `state` (the commands)."""
+    T_B_E = _pose_of(p_B_E, quat_B_E, "quat_B_E")
+    T_H_B = _pose_of(p_H_B, quat_H_B, "quat_H_B")
+    T_H_G = _pose_of(p_H_G, quat_H_G, "quat_H_G")
+    if not (np.all(np.isfinite(T_B_E)) and np.all(np.isfinite(T_H_B)) and np.all(np.isfinite(T_H_G))):
+        raise RuntimeError("LabMapping: simulated poses are not finite")
+    T_B_G = inverse(T_H_B) @ T_H_G
+    T_L_B, T_L_E, _, T_L_T, T_L_F5, T_L_F10 = lab_targets(model, T_B_E, T_B_G)
+    violation = 0
+    # UR10
+    T10 = (inverse(model.T_L_U10) @ T_L_F10).tolist()
+    k10 = model.ur10
+    ref10 = state.q10 if state.started else model.q10_ref
+    q10, _ = nearest_solution(ur_ik(k10, T10, ref10[5]), ref10, k10.q_min, k10.q_max)
+    if q10 is None:
+        violation |= MASK[UR10]
+        q10 = list(state.q10) if state.started else list(model.q10_ref)
+    elif state.started:
+        q10, lim = _rate_limit(q10, state.q10, k10.dq_max, h, model.speed_margin)
+        violation |= MASK[UR10] if lim else 0
+    # UR5e + rail
+    R_b = (model.Rc_T @ T_L_F5[:3, :3]).tolist()
+    p0 = tuple((model.Rc_T @ (T_L_F5[:3, 3] - model.T_C_U5[:3, 3])).tolist())
+    k5 = model.ur5e
+    if not state.started:
+        s_new, q5 = _start_search(model, R_b, p0)
+        v_new = 0.0
+        if q5 is None:
+            violation |= MASK[UR5E]
+            q5 = list(model.q5_ref)
+    else:
+        lo, hi = model.rail_margin, model.rail_length - model.rail_margin
+        s_c = min(hi, max(lo, state.s + state.v * h))
+        dlt = model.fd_step
+        qs = [_ur5e_at(model, R_b, p0, x, state.q5) for x in (s_c - dlt, s_c, s_c + dlt)]
+        J = [c for _, c in qs]
+        if all(math.isfinite(c) for c in J):
+            g = (J[2] - J[0]) / (2.0 * dlt)
+            curv = (J[2] - 2.0 * J[1] + J[0]) / (dlt * dlt)
+            step = -g / curv if curv > 0.0 else -math.copysign(model.reach, g)
+            s_star = s_c + max(-model.reach, min(model.reach, step))
+        elif any(math.isfinite(c) for c in J):
+            s_star = s_c + model.reach * (min(range(3), key=lambda i: J[i]) - 1)
+        else:
+            s_star = _aligned_rail_position(model, T_L_F5)
+        s_new, v_new = _rail_motion(model, state.s, state.v, s_star, h)
+        q5, _ = _ur5e_at(model, R_b, p0, s_new, state.q5)
+        if q5 is None:
+            s_al = min(hi, max(lo, _aligned_rail_position(model, T_L_F5)))
+            q_al, _ = nearest_solution(ur_ik(k5, _flange_in_ur5e_base(model, R_b, p0, s_al), state.q5[5]),
+                                       state.q5, k5.q_min, k5.q_max)
+            violation |= MASK[RAIL] if q_al is not None else MASK[UR5E]
+            q5 = list(state.q5)
+        else:
+            q5, lim = _rate_limit(q5, state.q5, k5.dq_max, h, model.speed_margin)
+            violation |= MASK[UR5E] if lim else 0
+    state.started = True
+    state.s, state.v, state.q5, state.q10 = float(s_new), float(v_new), list(q5), list(q10)
+    state.p_L_B = T_L_B[:3, 3].tolist()
+    code = NONE
+    for c in (UR5E, UR10, RAIL):
+        if violation & MASK[c]:
+            code = c
+            break
+    return SimToLab(state.s, list(q5), list(q10), code, violation, T_L_B, T_L_E, T_L_T)
+
+
+def _aligned_rail_position(model: LabMappingModel, T_L_F5: np.ndarray) -> float:
+    """The rail position that puts the UR5e base beside the wrist point (o5) along x_L: the best for reach."""
+    d6 = model.ur5e.d[5]
+    o5 = T_L_F5[:3, 3] - d6 * T_L_F5[:3, 2]
+    return float(o5[0] - model.T_C_U5[0, 3])
+
+
+# ------------------------------------------------------------------------------------------------- lab to sim
+
+def lab_poses(model: LabMappingModel, q5, q10, s: float) -> tuple[np.ndarray, np.ndarray]:
+    """(T_L_E, T_L_G): the lab TCP and the mock-up fixture from joints and rail position."""
+    T_L_E = ur5e_base(model, s) @ ur_fk(model.ur5e, q5) @ translation_z(model.tcp5)
+    T_L_G = model.T_L_U10 @ ur_fk(model.ur10, q10) @ model.T_F10_T @ model.T_T_G
+    return T_L_E, T_L_G
+
+
+def lab_to_sim(model: LabMappingModel, state: LabMappingState, q5, q10, s: float, wrench_tcp, p_B_E, quat_B_E,
+               p_H_B, quat_H_B) -> dict[str, np.ndarray]:
+    """Measured relative pose (E -> G, B -> E, B -> G, H -> G) and the contact wrenches on the chaser TCP
+    (about E) and on the target (about G), both in H."""
+    q5, q10 = [float(x) for x in q5], [float(x) for x in q10]
+    w = np.asarray(wrench_tcp, float)
+    if not (np.all(np.isfinite(q5)) and np.all(np.isfinite(q10)) and math.isfinite(s) and np.all(np.isfinite(w))):
+        raise RuntimeError("LabMapping: measured joints, rail or wrench not finite")
+    T_L_E, T_L_G = lab_poses(model, q5, q10, s)
+    T_E_G = inverse(T_L_E) @ T_L_G
+    T_L_B = pose(model.R_L_B, state.p_L_B)
+    T_B_L = inverse(T_L_B)
+    T_B_Em = T_B_L @ T_L_E
+    T_B_Gm = T_B_L @ T_L_G
+    T_B_E = _pose_of(p_B_E, quat_B_E, "quat_B_E")
+    T_H_B = _pose_of(p_H_B, quat_H_B, "quat_H_B")
+    T_H_E = T_H_B @ T_B_E
+    T_H_Gm = T_H_E @ T_E_G
+    R_H_E = T_H_E[:3, :3]
+    f = R_H_E @ w[:3]
+    tau = R_H_E @ w[3:]
+    r_EG = R_H_E @ T_E_G[:3, 3]
+    return {"p_E_G_meas": T_E_G[:3, 3].copy(), "quat_E_G_meas": rotation_to_quaternion(T_E_G[:3, :3]),
+            "p_B_E_meas": T_B_Em[:3, 3].copy(), "quat_B_E_meas": rotation_to_quaternion(T_B_Em[:3, :3]),
+            "p_B_G_meas": T_B_Gm[:3, 3].copy(), "quat_B_G_meas": rotation_to_quaternion(T_B_Gm[:3, :3]),
+            "p_H_G_meas": T_H_Gm[:3, 3].copy(), "quat_H_G_meas": rotation_to_quaternion(T_H_Gm[:3, :3]),
+            "wrench_E_meas": np.concatenate((f, tau)),
+            "wrench_T_meas": np.concatenate((-f, -tau + cross(r_EG, f)))}
+
+
+def relative_pose_error(T_a: np.ndarray, T_b: np.ndarray) -> tuple[float, float]:
+    """(position distance m, rotation angle rad) between two poses."""
+    dp = float(np.linalg.norm(T_a[:3, 3] - T_b[:3, 3]))
+    c = (np.trace(T_a[:3, :3].T @ T_b[:3, :3]) - 1.0) / 2.0
+    return dp, float(math.acos(min(1.0, max(-1.0, c))))
