@@ -17,8 +17,10 @@ fmus: $(STAMP)
 	$(BIN)/hils fmus build
 
 demo: fmus
-	@echo "== space segment (Orbit -> Target, Chaser): the most complete system until the capture scenario exists"
-	$(BIN)/hils run master/scripts/space_segment.py --out runs/demo-space-segment
+	@echo "== capture: Orbit, Target, Chaser, Controller (two-layer MPC), RG2, Contact in our master"
+	$(BIN)/hils run master/scripts/capture.py --out runs/demo-capture
+	@echo "== capture summary (runs/demo-capture/summary.json)"
+	@$(BIN)/python -c "import json; s = json.load(open('runs/demo-capture/summary.json')); [print(f'  {k}: {s[k]}') for k in ('captured', 'phase_final', 't_capture_s', 'grasp_pos_err_mm', 'grasp_att_err_deg', 'peak_force_N', 'peak_torque_Nm', 'base_att_excursion_deg', 'residual_rate_deg_s', 'mpc_solve_ms_p50', 'mpc_solve_ms_p99', 'sim_time_s', 'wall_time_s', 'rtf')]"
 	@echo "== project FMUs checked in fmpy's validator, our master and libcosim"
 	$(BIN)/hils fmus check
 
@@ -31,6 +33,7 @@ check: fmus
 bench: $(STAMP)
 	$(BIN)/hils bench master
 	$(BIN)/python -m bench.physics_bench
+	$(BIN)/python -m bench.capture_bench
 
 clean:
 	rm -rf fmus/dist runs bench/out

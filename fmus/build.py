@@ -18,6 +18,15 @@ FMUS: dict[str, str] = {
     "Orbit": "fmus.orbit:OrbitAdapter",
     "Target": "fmus.target:TargetAdapter",
     "Chaser": "fmus.chaser:ChaserAdapter",
+    # lab devices (issue 5)
+    "UR5e": "fmus.devices:UR5eAdapter",
+    "UR10": "fmus.devices:UR10Adapter",
+    "Rail": "fmus.devices:RailAdapter",
+    "HexE": "fmus.devices:HexEAdapter",
+    "D415": "fmus.devices:D415Adapter",
+    "ZED": "fmus.devices:ZEDAdapter",
+    "SunLamp": "fmus.devices:SunLampAdapter",
+    "LabMapping": "fmus.devices:LabMappingAdapter",
     # capture (issue 4)
     "Controller": "fmus.controller:ControllerAdapter",
     "RG2": "fmus.rg2:RG2Adapter",

@@ -7,7 +7,7 @@ import numpy as np
 
 from fmus.adapter import ModelAdapter, ParameterError, Values
 from interfaces.contact import CONTACT
-from models.contact import ContactState, contact_step, inputs_from_ports, load_contact, object_width, relative_motion
+from models.contact import ContactState, contact_step, inputs_from_ports, load_contact
 from models.params import InvalidParameter
 
 
@@ -25,10 +25,9 @@ class ContactAdapter(ModelAdapter):
 
     def _update(self, h: float, u: Values, y: Values) -> None:
         x = inputs_from_ports(u)
-        wrench_G, wrench_E = contact_step(self.p, self.s, x, h)
-        r, R_E_G, _, _ = relative_motion(x)
+        wrench_G, wrench_E, width = contact_step(self.p, self.s, x, h)
         y["wrench_G"][:], y["wrench_E"][:] = wrench_G, wrench_E
-        y["object_width"][0] = object_width(self.p, r, R_E_G)
+        y["object_width"][0] = width
         y["in_contact"][0] = bool(np.any(wrench_G[0:3]))
         y["engaged"][0], y["slipping"][0] = self.s.engaged, self.s.slipping
         y["energy_dissipated"][0], y["energy_stored"][0] = self.s.dissipated, self.s.stored

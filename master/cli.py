@@ -144,6 +144,11 @@ def bench_master(quick: bool) -> None:
     _main(stop=1.0 if quick else 10.0)
 
 
+from twin.cli import twin as _twin  # noqa: E402  the digital twin's verbs (issue 6); heavy imports are lazy
+
+cli.add_command(_twin)
+
+
 def main() -> None:
     try:
         cli(standalone_mode=False)

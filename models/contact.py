@@ -14,7 +14,7 @@ import numpy as np
 import pinocchio as pin
 
 from models.params import from_mapping, load_parameter_set, positive, values
-from models.rigid_body import quaternion_to_rotation
+from models.rigid_body import cross, quaternion_to_rotation
 
 
 @dataclass(frozen=True)
@@ -87,18 +87,19 @@ def relative_motion(x: ContactInputs) -> tuple[np.ndarray, np.ndarray, np.ndarra
     d = x.p_H_G - x.p_H_E
     w_E = x.v_E_H[3:6]
     r = RT @ d
-    vr = RT @ (x.v_G_H[0:3] - x.v_E_H[0:3] - np.cross(w_E, d))
+    vr = RT @ (x.v_G_H[0:3] - x.v_E_H[0:3] - cross(w_E, d))
     wr = RT @ (x.v_G_H[3:6] - w_E)
     return r, RT @ x.R_H_G, vr, wr
 
 
-def object_width(p: ContactParams, r: np.ndarray, R_E_G: np.ndarray) -> float:
+def object_width(p: ContactParams, r: np.ndarray, R_E_G: np.ndarray, width: float) -> float:
     """The width the closing fingers stop at: the bar diameter when the bar lies between the pads, else 0 (nothing)."""
     bar_axis = R_E_G[:, 0]
     inside_depth = -p.finger_depth + p.bar_radius <= r[2] <= 0.0
     across = abs(bar_axis[1]) < 0.5  # the bar crosses the closing direction (not pointing between the fingers)
     along = abs(r[0]) <= p.finger_half_width + p.bar_half_length
-    return 2.0 * p.bar_radius if (inside_depth and across and along) else 0.0
+    between = abs(r[1]) < 0.5 * width
+    return 2.0 * p.bar_radius if (inside_depth and across and along and between) else 0.0
 
 
 def _penalty(p: ContactParams, r, vr, width) -> tuple[np.ndarray, float, float]:
@@ -125,8 +126,9 @@ def _penalty(p: ContactParams, r, vr, width) -> tuple[np.ndarray, float, float]:
     return f, energy, power
 
 
-def contact_step(p: ContactParams, s: ContactState, x: ContactInputs, h: float) -> tuple[np.ndarray, np.ndarray]:
-    """Wrenches (on the fixture about G, on the gripper about E, both in H) for the poses x; updates s over h.
+def contact_step(p: ContactParams, s: ContactState, x: ContactInputs, h: float) -> tuple[np.ndarray, np.ndarray, float]:
+    """Wrenches (on the fixture about G, on the gripper about E, both in H) and the object width between the fingers
+    (see object_width) for the poses x; updates s over h.
 
     The grasp engages when the gripper reports a grasp and the bar is between the pads; the coupling's rest pose is the
     relative pose at that moment. Its spring-damper wrench is capped by friction: force by mu * 2 * grip force, torque
@@ -134,7 +136,8 @@ def contact_step(p: ContactParams, s: ContactState, x: ContactInputs, h: float) 
     is counted as dissipated. `s.dissipated` integrates damping power and slip losses; `s.stored` is the spring energy.
     """
     r, R_E_G, vr, wr = relative_motion(x)
-    if x.grasped and not s.engaged and object_width(p, r, R_E_G) > 0.0:
+    width = object_width(p, r, R_E_G, x.width)
+    if x.grasped and not s.engaged and width > 0.0:
         s.engaged, s.rest_p_E_G, s.rest_R_E_G = True, r.copy(), R_E_G.copy()
     if s.engaged and not x.grasped:
         s.engaged = False
@@ -176,5 +179,5 @@ def contact_step(p: ContactParams, s: ContactState, x: ContactInputs, h: float) 
     T_G = x.R_H_E @ t_E_axes
     wrench_G = np.concatenate([F, T_G])
     d = x.p_H_G - x.p_H_E
-    wrench_E = np.concatenate([-F, -(T_G + np.cross(d, F))])
-    return wrench_G, wrench_E
+    wrench_E = np.concatenate([-F, -(T_G + cross(d, F))])
+    return wrench_G, wrench_E, width

@@ -332,12 +332,11 @@ def sim_to_lab(model: LabMappingModel, state: LabMappingState, h: float, p_B_E, 
     # UR5e + rail
     R_b = (model.Rc_T @ T_L_F5[:3, :3]).tolist()
     p0 = tuple((model.Rc_T @ (T_L_F5[:3, 3] - model.T_C_U5[:3, 3])).tolist())
-    k5 = model.ur5e
     if not state.started:
         s_new, q5 = _start_search(model, R_b, p0)
         v_new = 0.0
         if q5 is None:
-            violation |= MASK[UR5E]
+            violation |= _ur5e_failure(model, R_b, p0, T_L_F5, model.q5_ref)
             q5 = list(model.q5_ref)
     else:
         lo, hi = model.rail_margin, model.rail_length - model.rail_margin
@@ -357,13 +356,10 @@ def sim_to_lab(model: LabMappingModel, state: LabMappingState, h: float, p_B_E, 
         s_new, v_new = _rail_motion(model, state.s, state.v, s_star, h)
         q5, _ = _ur5e_at(model, R_b, p0, s_new, state.q5)
         if q5 is None:
-            s_al = min(hi, max(lo, _aligned_rail_position(model, T_L_F5)))
-            q_al, _ = nearest_solution(ur_ik(k5, _flange_in_ur5e_base(model, R_b, p0, s_al), state.q5[5]),
-                                       state.q5, k5.q_min, k5.q_max)
-            violation |= MASK[RAIL] if q_al is not None else MASK[UR5E]
+            violation |= _ur5e_failure(model, R_b, p0, T_L_F5, state.q5)
             q5 = list(state.q5)
         else:
-            q5, lim = _rate_limit(q5, state.q5, k5.dq_max, h, model.speed_margin)
+            q5, lim = _rate_limit(q5, state.q5, model.ur5e.dq_max, h, model.speed_margin)
             violation |= MASK[UR5E] if lim else 0
     state.started = True
     state.s, state.v, state.q5, state.q10 = float(s_new), float(v_new), list(q5), list(q10)
@@ -374,6 +370,15 @@ def sim_to_lab(model: LabMappingModel, state: LabMappingState, h: float, p_B_E, 
             code = c
             break
     return SimToLab(state.s, list(q5), list(q10), code, violation, T_L_B, T_L_E, T_L_T)
+
+
+def _ur5e_failure(model: LabMappingModel, R_b, p0, T_L_F5: np.ndarray, q_ref) -> int:
+    """Why the UR5e cannot take its target: MASK[RAIL] when it could from the carriage beside the wrist point
+    (the rail's travel or its speed is short), else MASK[UR5E] (beyond the arm's reach from anywhere on the rail)."""
+    s_al = _aligned_rail_position(model, T_L_F5)
+    q, _ = nearest_solution(ur_ik(model.ur5e, _flange_in_ur5e_base(model, R_b, p0, s_al), q_ref[5]), q_ref,
+                            model.ur5e.q_min, model.ur5e.q_max)
+    return MASK[RAIL] if q is not None else MASK[UR5E]
 
 
 def _aligned_rail_position(model: LabMappingModel, T_L_F5: np.ndarray) -> float:
@@ -393,9 +398,9 @@ def lab_poses(model: LabMappingModel, q5, q10, s: float) -> tuple[np.ndarray, np
 
 
 def lab_to_sim(model: LabMappingModel, state: LabMappingState, q5, q10, s: float, wrench_tcp, p_B_E, quat_B_E,
-               p_H_B, quat_H_B) -> dict[str, np.ndarray]:
-    """Measured relative pose (E -> G, B -> E, B -> G, H -> G) and the contact wrenches on the chaser TCP
-    (about E) and on the target (about G), both in H."""
+               p_H_B, quat_H_B, p_H_G, quat_H_G) -> dict[str, Any]:
+    """Measured relative pose (E -> G, B -> E, B -> G, H -> G), the contact wrenches on the chaser TCP (about E)
+    and on the target (about G), both in H, and how far the measured E -> G is from the simulated one."""
     q5, q10 = [float(x) for x in q5], [float(x) for x in q10]
     w = np.asarray(wrench_tcp, float)
     if not (np.all(np.isfinite(q5)) and np.all(np.isfinite(q10)) and math.isfinite(s) and np.all(np.isfinite(w))):
@@ -414,12 +419,15 @@ def lab_to_sim(model: LabMappingModel, state: LabMappingState, q5, q10, s: float
     f = R_H_E @ w[:3]
     tau = R_H_E @ w[3:]
     r_EG = R_H_E @ T_E_G[:3, 3]
+    T_E_G_sim = inverse(T_H_E) @ _pose_of(p_H_G, quat_H_G, "quat_H_G")
+    dp, dth = relative_pose_error(T_E_G_sim, T_E_G)
     return {"p_E_G_meas": T_E_G[:3, 3].copy(), "quat_E_G_meas": rotation_to_quaternion(T_E_G[:3, :3]),
             "p_B_E_meas": T_B_Em[:3, 3].copy(), "quat_B_E_meas": rotation_to_quaternion(T_B_Em[:3, :3]),
             "p_B_G_meas": T_B_Gm[:3, 3].copy(), "quat_B_G_meas": rotation_to_quaternion(T_B_Gm[:3, :3]),
             "p_H_G_meas": T_H_Gm[:3, 3].copy(), "quat_H_G_meas": rotation_to_quaternion(T_H_Gm[:3, :3]),
             "wrench_E_meas": np.concatenate((f, tau)),
-            "wrench_T_meas": np.concatenate((-f, -tau + cross(r_EG, f)))}
+            "wrench_T_meas": np.concatenate((-f, -tau + cross(r_EG, f))),
+            "rel_pos_error": dp, "rel_rot_error": dth}
 
 
 def relative_pose_error(T_a: np.ndarray, T_b: np.ndarray) -> tuple[float, float]:

@@ -130,15 +130,41 @@ def target_state_derivative(model: TargetModel, x: np.ndarray, n: float, wrench_
     return dx
 
 
+def _derivative_floats(x: list, n: float, f: tuple, t_G: tuple, r_TG: tuple, m: float, I: tuple) -> list:
+    """target_state_derivative on plain floats (13-lists): the same equations, ~5x faster than on small arrays."""
+    px, py, pz, vx, vy, vz, qx, qy, qz, qw, wx, wy, wz = x
+    r00, r01, r02 = 1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy - qz * qw), 2 * (qx * qz + qy * qw)
+    r10, r11, r12 = 2 * (qx * qy + qz * qw), 1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz - qx * qw)
+    r20, r21, r22 = 2 * (qx * qz - qy * qw), 2 * (qy * qz + qx * qw), 1 - 2 * (qx * qx + qy * qy)
+    gx, gy, gz = (r00 * r_TG[0] + r01 * r_TG[1] + r02 * r_TG[2], r10 * r_TG[0] + r11 * r_TG[1] + r12 * r_TG[2],
+                  r20 * r_TG[0] + r21 * r_TG[1] + r22 * r_TG[2])
+    fx, fy, fz = f
+    tx, ty, tz = t_G[0] + gy * fz - gz * fy, t_G[1] + gz * fx - gx * fz, t_G[2] + gx * fy - gy * fx
+    bx, by, bz = r00 * tx + r10 * ty + r20 * tz, r01 * tx + r11 * ty + r21 * tz, r02 * tx + r12 * ty + r22 * tz
+    ux, uy, uz = wx - n * r20, wy - n * r21, wz - n * r22
+    Ix, Iy, Iz = I
+    return [vx, vy, vz,
+            3.0 * n * n * px + 2.0 * n * vy + fx / m, -2.0 * n * vx + fy / m, -n * n * pz + fz / m,
+            0.5 * (qw * ux + qy * uz - qz * uy), 0.5 * (qw * uy + qz * ux - qx * uz),
+            0.5 * (qw * uz + qx * uy - qy * ux), 0.5 * (-qx * ux - qy * uy - qz * uz),
+            (bx - (wy * Iz * wz - wz * Iy * wy)) / Ix, (by - (wz * Ix * wx - wx * Iz * wz)) / Iy,
+            (bz - (wx * Iy * wy - wy * Ix * wx)) / Iz]
+
+
 def rk4_step(model: TargetModel, x: np.ndarray, dt: float, n: float, wrench_G_H: np.ndarray) -> np.ndarray:
-    """One classical Runge-Kutta step of target_state_derivative, inputs held, quaternion renormalised."""
-    k1 = target_state_derivative(model, x, n, wrench_G_H)
-    k2 = target_state_derivative(model, x + 0.5 * dt * k1, n, wrench_G_H)
-    k3 = target_state_derivative(model, x + 0.5 * dt * k2, n, wrench_G_H)
-    k4 = target_state_derivative(model, x + dt * k3, n, wrench_G_H)
-    x = x + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-    x[Q] /= np.linalg.norm(x[Q])
-    return x
+    """One classical Runge-Kutta step of target_state_derivative (float form), inputs held, quaternion renormalised."""
+    w = [float(v) for v in wrench_G_H]
+    args = (n, tuple(w[0:3]), tuple(w[3:6]), tuple(float(v) for v in model.fixture.p_T_G), float(model.mass),
+            tuple(float(v) for v in model.I_T))
+    x0 = [float(v) for v in x]
+    k1 = _derivative_floats(x0, *args)
+    k2 = _derivative_floats([a + 0.5 * dt * b for a, b in zip(x0, k1)], *args)
+    k3 = _derivative_floats([a + 0.5 * dt * b for a, b in zip(x0, k2)], *args)
+    k4 = _derivative_floats([a + dt * b for a, b in zip(x0, k3)], *args)
+    s = dt / 6.0
+    out = np.array([a + s * (b1 + 2.0 * b2 + 2.0 * b3 + b4) for a, b1, b2, b3, b4 in zip(x0, k1, k2, k3, k4)])
+    out[Q] /= np.linalg.norm(out[Q])
+    return out
 
 
 def propagate_target(model: TargetModel, x: np.ndarray, t: float, h: float, n: float,

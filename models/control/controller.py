@@ -18,7 +18,7 @@ from models.control import phases as ph
 from models.control.fixture_prediction import predict_fixture
 from models.control.laws import impedance_torques, pd_torques, quintic, quintic_duration
 from models.control.mpc import ArmMPC, ArmMPCParams, BaseMPC, BaseMPCParams, attitude_error
-from models.control.prediction import build_prediction_model
+from models.control.prediction import build_prediction_model, with_payload
 from models.control.qp import IDLE, OK
 from models.params import InvalidParameter, load_parameter_set, positive, values
 from models.rigid_body import quaternion_to_rotation
@@ -49,6 +49,7 @@ class ControllerParams:
     rw_speed_max: float
     rw_inertia: float
     target_inertia: np.ndarray
+    target_mass: float
     q_home: np.ndarray
     grasp_depth: float
     standoff: float
@@ -75,6 +76,8 @@ class ControllerParams:
     stow_zeta: float
     stow_speed: float
     stow_tol: float
+    stow_rate_tol: float
+    done_rate_tol: float
     base_att_tol: float
     brake_rate: float
     solver: str = "qpoases"
@@ -286,8 +289,12 @@ class CaptureController:
         # predicted state one period ahead (the command computed now takes effect then)
         q1 = m.q_arm + T * m.dq_arm + 0.5 * T * T * self.u_prev
         dq1 = m.dq_arm + T * self.u_prev
-        p_E, R_E, r_c, J_E, J_rf, M_eff, A_L, I_c = (np.array(x) for x in self.pm.kinematics(q1))
+        p_E, R_E, r_c, J_E, J_rf, M_eff, A_L, I_c, H_mm, J_P = (np.array(x) for x in self.pm.kinematics(q1))
         p_E, r_c = p_E.reshape(-1), r_c.reshape(-1)
+        if self.phase in (ph.HOLD, ph.STOW, ph.DONE):  # the held target moves with the gripper: add its inertia
+            R_B_T = R_H_B.T @ R_H_T
+            M_eff = with_payload(H_mm, J_P, self.pm.total_mass, J_E, p.target_mass,
+                                 R_H_B.T @ (m.p_H_T - m.p_H_E), R_B_T @ np.diag(p.target_inertia) @ R_B_T.T)
         N = p.mpc_horizon
         ddq_plan = np.zeros((N, 6))
         solve_s, status, viol = 0.0, IDLE, 0.0
@@ -322,8 +329,9 @@ class CaptureController:
             self.u_prev = ddq_r
             if self.phase == ph.STOW and t - t_s >= dur:
                 att = np.linalg.norm(attitude_error(self.R_base_ref, R_H_B))
-                if (np.max(np.abs(m.q_arm - p.q_home)) < p.stow_tol and np.max(np.abs(m.dq_arm)) < p.stow_tol
-                        and att < p.base_att_tol):
+                w_rel = np.linalg.norm(m.v_T_H[3:6] - m.v_B_H[3:6])
+                if (np.max(np.abs(m.q_arm - p.q_home)) < p.stow_tol and np.max(np.abs(m.dq_arm)) < p.stow_rate_tol
+                        and att < p.base_att_tol and w_rel < p.done_rate_tol):
                     self._enter(ph.DONE, t)
 
         tau_rw, bplan = self._base_layer(m, R_H_B, q1, A_L, I_c, ddq_plan)
@@ -364,6 +372,8 @@ class CaptureController:
             a_now = np.linalg.norm(pin.log3((R_H_G @ self.R_G_E).T @ _unit(m.quat_H_E)))
             if e_now < p.align_pos_tol and a_now < p.align_att_tol:
                 self.standoff = max(0.0, self.standoff - p.insert_speed * T)
+            elif e_now > 2.0 * p.align_pos_tol or a_now > 2.0 * p.align_att_tol:  # misaligned: back out again
+                self.standoff = min(p.standoff, self.standoff + p.insert_speed * T)
         Jp, Jr = R_H_B @ J_rf[0:3], R_H_B @ J_rf[3:6]
         Jv = np.vstack([Jp, Jr])
         plan = self.arm.solve(q1, dq1, p_E_H, Jp, Jr, Jv, M_eff, A_L, p_des, phi, v_des)
@@ -374,7 +384,7 @@ class CaptureController:
     def _safe(self, cmd: Command, m: Measurements) -> Command:
         """After an abort: arm joints braked (computed-torque damping), wheels at zero torque, gripper kept as it is."""
         cmd.phase, cmd.abort_reason = ph.ABORT, self.reason
-        M_eff = np.array(self.pm.kinematics(m.q_arm)[5])
+        M_eff = np.array(self.pm.kinematics(m.q_arm)[5])  # (without the payload: a conservative brake)
         cmd.tau_arm = np.clip(-self.p.brake_rate * (M_eff @ m.dq_arm), -self.p.arm_tau_max, self.p.arm_tau_max)
         cmd.tau_rw = np.zeros(3)
         cmd.gripper_close = self.closed and m.grasp_detected

@@ -101,6 +101,9 @@ class ArmMPC:
         lba = np.concatenate([np.tile(p.q_min, N) - q_free, -np.tile(p.dq_max, N) - np.tile(dq0, N), -tau_lim, -react])
         uba = np.concatenate([np.tile(p.q_max, N) - q_free, np.tile(p.dq_max, N) - np.tile(dq0, N), tau_lim, react])
         lbx, ubx = -np.tile(p.ddq_max, N), np.tile(p.ddq_max, N)
+        # a joint range or speed row that the drifting state (zero acceleration, x = 0) already breaks is relaxed to
+        # "no worse than drifting": the QP stays feasible after a disturbance and the plan recovers instead of failing
+        lba, uba = np.minimum(lba, 0.0), np.maximum(uba, 0.0)
         r = self.qp.solve(H, g, A, lba, uba, lbx, ubx)
         viol = max_violation(r.x, A, lba, uba, lbx, ubx) if r.status == OK else float("inf")
         u = r.x.reshape(N, 6)
@@ -142,6 +145,7 @@ class BaseMPC:
         lba = -p.rw_speed_max - np.tile(w_rw0, N)
         uba = p.rw_speed_max - np.tile(w_rw0, N)
         lbx, ubx = -p.rw_tau_max * np.ones(3 * N), p.rw_tau_max * np.ones(3 * N)
+        lba, uba = np.minimum(lba, 0.0), np.maximum(uba, 0.0)  # as in the arm layer: never infeasible at x = 0
         r = self.qp.solve(H, g, A, lba, uba, lbx, ubx)
         viol = max_violation(r.x, A, lba, uba, lbx, ubx) if r.status == OK else float("inf")
         return BasePlan(r.x.reshape(N, 3), (np.tile(w_rw0, N) + A @ r.x).reshape(N, 3), r, viol)

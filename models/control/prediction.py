@@ -32,7 +32,8 @@ class PredictionModel:
         fixed base, B axes), J_rf (6x6, TCP twist at zero linear momentum and a non-rotating base: the
         rotation-floating map), M_eff (6x6, arm inertia seen by the joints with a non-rotating, freely translating
         base), A_L (3x6, angular momentum about the system COM per arm rate, base not rotating), I_c (3x3, locked
-        system inertia about the COM)
+        system inertia about the COM), H_mm (6x6, arm block of the mass matrix), J_P (3x6, linear momentum per arm
+        rate at a fixed base)
     mass_matrix(q) -> H (12x12): base (6) and arm (6) block of the joint-space inertia, wheels locked
     gjm(q) -> J* (6x6): the free-floating generalized Jacobian in B axes (zero system momentum)
     """
@@ -119,8 +120,8 @@ def build_prediction_model(cm: ChaserModel) -> PredictionModel:
     for m, c, Ic, Jv, Jw in bodies:
         A_L += Ic @ Jw + m * (_skew(c - r_c) @ Jv)
     I_c = Ib - M * (Sr.T @ Sr)
-    kin = ca.Function("kinematics", [q], [p_E, R_E, r_c, J_E, J_rf, M_eff, A_L, I_c],
-                      ["q"], ["p_E", "R_E", "r_c", "J_E", "J_rf", "M_eff", "A_L", "I_c"])
+    kin = ca.Function("kinematics", [q], [p_E, R_E, r_c, J_E, J_rf, M_eff, A_L, I_c, H_mm, J_P],
+                      ["q"], ["p_E", "R_E", "r_c", "J_E", "J_rf", "M_eff", "A_L", "I_c", "H_mm", "J_P"])
     return PredictionModel(kin, ca.Function("mass_matrix", [q], [H], ["q"], ["H"]),
                            ca.Function("gjm", [q], [gjm], ["q"], ["gjm"]), M)
 
@@ -139,3 +140,16 @@ def pinocchio_reference(cm: ChaserModel, q_arm: np.ndarray) -> dict[str, np.ndar
     return {"H": Mfull[np.ix_(keep, keep)], "gjm": generalized_jacobian(cm, data, qf),
             "p_E": oME.translation.copy(), "R_E": oME.rotation.copy(),
             "r_c": pin.centerOfMass(model, data.pin, qf).copy()}
+
+
+def with_payload(H_mm, J_P, total_mass, J_E, m, r_E_P, I_P):
+    """M_eff of the rotation-floating arm carrying a rigid payload (mass m, COM at r_E_P from the TCP, inertia I_P
+    about its COM; all B axes): the payload's J^T M J added to H_mm and its momentum to J_P, then the same reduction
+    M_eff = H_mm - J_P^T J_P / M as without it."""
+    Jv, Jw = J_E[0:3], J_E[3:6]
+    r = np.asarray(r_E_P, float)
+    S = np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
+    Jv_P = Jv - S @ Jw
+    H = H_mm + m * Jv_P.T @ Jv_P + Jw.T @ I_P @ Jw
+    P = J_P + m * Jv_P
+    return H - P.T @ P / (total_mass + m)

@@ -185,4 +185,4 @@ def advance_hexe(model: HexEModel, s: HexEState, t: float, h: float, wrench_cont
 def hexe_outputs(model: HexEModel, s: HexEState) -> dict[str, Any]:
     return {"wrench_S": s.out.copy(), "wrench_S_comp": s.comp.copy(), "wrench_tcp_comp": to_tcp(model, s.comp),
             "overload": s.overload, "saturated_axes": s.saturated_axes,
-            "tare_done": bool(s.k_next > 0 and (s.k_next - 1) / model.rate_hz >= model.tare_time - 1e-12)}
+            "tare_done": bool(s.k_next / model.rate_hz >= model.tare_time - 1e-12)}

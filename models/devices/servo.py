@@ -9,6 +9,8 @@ from dataclasses import dataclass
 # transition over a sub-step is exp(A dt), A = [[0, 1], [-kp, -kd]] (closed form below), so a sub-step without
 # saturation is exact whatever its length. When |a| would exceed a_max, or |v| v_max, the axis moves with the
 # acceleration clipped to +-a_max (constant over the sub-step) and its speed clipped to +-v_max, both exactly.
+# Near the ends of its range an axis's speed towards the end is also capped by the braking curve (braking_cap:
+# about sqrt(2 a_max d), d the distance left), so that it can always stop inside the range at a_max.
 
 
 @dataclass(frozen=True)
@@ -39,33 +41,52 @@ def transition(kp: float, kd: float, dt: float) -> Transition:
     return Transition(e * (c - s * sigma), e * s, -e * s * kp, e * (c + s * (-kd - sigma)))
 
 
-def constant_acceleration_step(x: float, v: float, a: float, dt: float, v_max: float) -> tuple[float, float]:
-    """Move dt with acceleration a and the speed clipped at +-v_max (exactly, the limit may be reached mid-step)."""
-    if abs(v) >= v_max and a * v >= 0.0:
-        v = math.copysign(v_max, v)
-        return x + v * dt, v
+def constant_acceleration_step(x: float, v: float, a: float, dt: float, v_lo: float,
+                               v_hi: float) -> tuple[float, float, bool]:
+    """Move dt with acceleration a, the speed kept in [-v_lo, v_hi] (exactly: a bound may be reached mid-step);
+    returns (x, v, whether a speed bound was reached)."""
+    if (v >= v_hi and a >= 0.0) or (v <= -v_lo and a <= 0.0):
+        return x + v * dt, v, True
     v1 = v + a * dt
-    if v1 > v_max or v1 < -v_max:
-        lim = math.copysign(v_max, v1)
+    if v1 > v_hi or v1 < -v_lo:
+        lim = v_hi if v1 > v_hi else -v_lo
         tl = (lim - v) / a
-        return x + v * tl + 0.5 * a * tl * tl + lim * (dt - tl), lim
-    return x + v * dt + 0.5 * a * dt * dt, v1
+        return x + v * tl + 0.5 * a * tl * tl + lim * (dt - tl), lim, True
+    return x + v * dt + 0.5 * a * dt * dt, v1, False
 
 
 def track_step(x: float, v: float, r0: float, dr: float, dt: float, kp: float, kd: float, a_max: float,
-               v_max: float, phi: Transition) -> tuple[float, float, bool]:
-    """One sub-step of the limited tracker; returns (x, v, limited) at the end, limited if a limit was active."""
+               v_lo: float, v_hi: float, phi: Transition) -> tuple[float, float, bool, bool]:
+    """One sub-step of the limited tracker, speed kept in [-v_lo, v_hi]; returns (x, v, limited, capped) at the end:
+    limited if the acceleration or a speed bound was active, capped if a speed bound was reached."""
+    if v > v_hi or v < -v_lo:  # above a (shrinking) braking-curve cap: brake at a_max, down to the cap
+        a = -a_max if v > v_hi else a_max
+        v1 = v + a * dt
+        if (v > v_hi and v1 >= v_hi) or (v < -v_lo and v1 <= -v_lo):
+            return x + v * dt + 0.5 * a * dt * dt, v1, True, True
+        lim = v_hi if v > v_hi else -v_lo
+        tl = (lim - v) / a
+        return x + v * tl + 0.5 * a * tl * tl + lim * (dt - tl), lim, True, True
     e, de = r0 - x, dr - v
     a0 = kp * e + kd * de
     if abs(a0) <= a_max:
         e1 = phi.p00 * e + phi.p01 * de
         de1 = phi.p10 * e + phi.p11 * de
         v1 = dr - de1
-        if abs(kp * e1 + kd * de1) <= a_max and abs(v1) <= v_max:
-            return r0 + dr * dt - e1, v1, False
+        if abs(kp * e1 + kd * de1) <= a_max and -v_lo <= v1 <= v_hi:
+            return r0 + dr * dt - e1, v1, False, False
     a = a_max if a0 > a_max else (-a_max if a0 < -a_max else a0)
-    x1, v1 = constant_acceleration_step(x, v, a, dt, v_max)
-    return x1, v1, True
+    x1, v1, capped = constant_acceleration_step(x, v, a, dt, v_lo, v_hi)
+    return x1, v1, True, capped
+
+
+def braking_cap(a_max: float, d: float, dt: float) -> float:
+    """The highest speed towards a range end d away that still stops in time when it is held for dt and then
+    braked at a_max: v dt + v^2 / (2 a_max) <= d."""
+    if d <= 0.0:
+        return 0.0
+    ad = a_max * dt
+    return -ad + math.sqrt(ad * ad + 2.0 * a_max * d)
 
 
 def brake_step(x: float, v: float, a_brake: float, dt: float) -> tuple[float, float]:
@@ -91,12 +112,13 @@ def second_order_gains(omega_n: float, zeta: float) -> tuple[float, float]:
 # previous accepted sample (fault SPEED, when it asks for more than v_max (1 + speed_tolerance)). As servoJ's `t`
 # argument (one command period), the reference then moves linearly from r_{k-1} to r_k over one period from the
 # sample's effect time t_k, with speed dr_k = (r_k - r_{k-1}) rate_hz, and holds r_k after t_k + 1 / rate_hz.
-# An axis that reaches lo or hi while moving stops there (fault LIMIT). With halt_on_fault the first fault latches
+# An axis whose speed has to be cut to the braking curve of its range end raises fault LIMIT (it was heading
+# into the end faster than it could stop); reaching lo or hi at all stops it there. With halt_on_fault the first fault latches
 # a stop: every axis brakes at a_max to rest and holds, commands are ignored until `unlock` (at rest).
 
 FAULT_RANGE = 1   # a command beyond the range was clamped
 FAULT_SPEED = 2   # a command asked for more than the speed limit and was rate-limited
-FAULT_LIMIT = 4   # an axis reached the end of its range while moving and was stopped there
+FAULT_LIMIT = 4   # an axis headed into the end of its range faster than it could stop (speed cut), or reached it
 EPS_T = 1e-9      # s, time tolerance when comparing event times
 
 
@@ -203,8 +225,13 @@ def _integrate(p: StreamedServoParams, s: StreamedServoState, t_a: float, t_b: f
         tau = t_a - s.t_ref
         for i in range(n):
             r, dr = (s.target[i], 0.0) if hold else (s.r0[i] + s.dr[i] * tau, s.dr[i])
-            s.x[i], s.v[i], lim = track_step(s.x[i], s.v[i], r, dr, dt, p.kp, p.kd, p.a_max[i], p.v_max[i], phi)
+            vm, am = p.v_max[i], p.a_max[i]
+            v_hi = min(vm, braking_cap(am, p.hi[i] - s.x[i], dt))
+            v_lo = min(vm, braking_cap(am, s.x[i] - p.lo[i], dt))
+            s.x[i], s.v[i], lim, cap = track_step(s.x[i], s.v[i], r, dr, dt, p.kp, p.kd, am, v_lo, v_hi, phi)
             s.limited = s.limited or lim
+            if cap and ((s.v[i] > 0.0 and v_hi < vm) or (s.v[i] < 0.0 and v_lo < vm)):
+                fault |= FAULT_LIMIT
     for i in range(n):
         if s.x[i] > p.hi[i] or s.x[i] < p.lo[i]:
             s.x[i] = p.hi[i] if s.x[i] > p.hi[i] else p.lo[i]

@@ -17,10 +17,10 @@ from models.rigid_body import quaternion_to_rotation, rotation_to_quaternion
 # interval of D or the complement of one: distance_min <= D <= min(distance_max, full_power_distance); lamp
 # height in [height_min, height_max]; x, y inside the floor (lab_layout floor_origin_L, floor_size) less
 # floor_margin; outside the rail and UR10 keep-out rectangles. The feasible D nearest distance_nominal is taken;
-# the direction is achievable when one exists. Otherwise the lamp goes to the nearest admissible place to
-# p(distance_nominal) (height, floor and keep-outs enforced), still pointing at the mock-up, and direction_error
-# says by how much the light misses s_L. Intensity (fraction of full power) = (1 - shadow) (D / full_power_distance)^2
-# keeps the irradiance on the mock-up constant; zero in umbra (shadow = 1).
+# the direction is achievable when one exists. Otherwise the lamp takes the admissible direction nearest s_L
+# (searched on cones about s_L: 5 deg steps over 12 azimuths, then 0.5 deg over 24 azimuths), still pointing at
+# the mock-up, and direction_error says by how much the light misses s_L. Intensity (fraction of full power)
+# = (1 - shadow) (D / full_power_distance)^2 keeps the irradiance on the mock-up constant; zero in umbra.
 
 DEVICES_FILE = "devices.json"
 LAB_LAYOUT_FILE = "lab_layout.json"
@@ -123,19 +123,37 @@ def lamp_orientation(axis_L: np.ndarray) -> np.ndarray:
     return rotation_to_quaternion(np.column_stack((x, np.cross(z, x), z)))
 
 
-def _admissible_point(model: SunLampModel, p: np.ndarray) -> np.ndarray:
-    """p moved to the nearest place the stand may take: height and floor clamped, pushed out of the keep-outs."""
-    q = p.copy()
-    q[2] = min(max(q[2], model.z_min), model.z_max)
-    q[0] = min(max(q[0], model.floor[0]), model.floor[1])
-    q[1] = min(max(q[1], model.floor[2]), model.floor[3])
-    for (x0, x1, y0, y1) in model.keepouts:
-        if x0 < q[0] < x1 and y0 < q[1] < y1:
-            moves = [(q[0] - x0, 0, x0), (x1 - q[0], 0, x1), (q[1] - y0, 1, y0), (y1 - q[1], 1, y1)]
-            moves = [m for m in moves if model.floor[2 * m[1]] <= m[2] <= model.floor[2 * m[1] + 1]]
-            _, axis, value = min(moves)
-            q[axis] = value
-    return q
+def _nearest_distance(model: SunLampModel, intervals: list[tuple[float, float]]) -> float:
+    return min((min(max(model.d_nom, u), v) for u, v in intervals), key=lambda d: abs(d - model.d_nom))
+
+
+def nearest_admissible_direction(model: SunLampModel, p_m: np.ndarray, s_L: np.ndarray):
+    """(direction, D, angle from s_L) of the admissible lamp direction nearest s_L, or None if there is none."""
+    a = np.cross(s_L, [1.0, 0.0, 0.0] if abs(s_L[0]) < 0.9 else [0.0, 1.0, 0.0])
+    a /= np.linalg.norm(a)
+    b = np.cross(s_L, a)
+
+    def ring(theta: float, n: int):
+        best = None
+        for k in range(n):
+            phi = 2.0 * math.pi * k / n
+            d = math.cos(theta) * s_L + math.sin(theta) * (math.cos(phi) * a + math.sin(phi) * b)
+            iv = feasible_distances(model, p_m, d)
+            if iv:
+                D = _nearest_distance(model, iv)
+                if best is None or abs(D - model.d_nom) < abs(best[1] - model.d_nom):
+                    best = (d, D, theta)
+        return best
+
+    coarse = math.radians(5.0)
+    for i in range(1, 37):
+        if ring(i * coarse, 12) is not None:
+            for j in range(1, 11):
+                hit = ring((i - 1) * coarse + j * coarse / 10, 24)
+                if hit is not None:
+                    return hit
+            return ring(i * coarse, 12)
+    return None
 
 
 def sunlamp_outputs(model: SunLampModel, s_H, shadow: float, quat_H_T, p_L_mockup, quat_L_mockup) -> dict[str, Any]:
@@ -153,14 +171,15 @@ def sunlamp_outputs(model: SunLampModel, s_H, shadow: float, quat_H_T, p_L_mocku
     s_L = R_L_M @ (R_H_T.T @ (s_H / ns))
     intervals = feasible_distances(model, p_m, s_L)
     if intervals:
-        D = min((min(max(model.d_nom, u), v) for u, v in intervals), key=lambda d: abs(d - model.d_nom))
+        D = _nearest_distance(model, intervals)
         p_lamp = p_m + D * s_L
         err = 0.0
     else:
-        p_lamp = _admissible_point(model, p_m + model.d_nom * s_L)
-        r = p_lamp - p_m
-        D = float(np.linalg.norm(r))
-        err = float(math.acos(min(1.0, max(-1.0, float(r @ s_L) / D))))
+        hit = nearest_admissible_direction(model, p_m, s_L)
+        if hit is None:
+            raise RuntimeError(f"SunLamp: no admissible lamp place at all around the mock-up at {p_m.tolist()}")
+        d, D, err = hit
+        p_lamp = p_m + D * d
     lit = min(1.0, max(0.0, 1.0 - shadow))
     return {"p_L_lamp": p_lamp, "quat_L_lamp": lamp_orientation(p_m - p_lamp), "s_L": s_L,
             "intensity": lit * min(1.0, (D / model.d_full) ** 2), "achievable": bool(intervals),

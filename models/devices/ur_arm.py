@@ -22,7 +22,9 @@ from models.ur_ik import (URKinematics, inverse, pose_from_xyzrpy, point_kinemat
 # the RTDE rate, delayed by latency_s) held to first order with its implied speed dq_ref; acceleration and speed
 # are limited per joint (ddq_max, dq_max). Commands beyond the joint range are clamped, commands faster than
 # dq_max are rate-limited; both raise the protective stop, which (halt_on_stop) brakes every joint at ddq_max to
-# rest and holds until `unlock`. Codes of fault_code: 1 range, 2 speed, 4 joint reached its range while moving.
+# rest and holds until `unlock`. Near the range ends the joint speed is capped by the braking curve
+# sqrt(2 ddq_max d); a joint that had to be slowed by it raises the stop too. fault_code bits: 1 range, 2 speed,
+# 4 heading into the range end too fast.
 
 ARMS = ("ur5e", "ur10")
 LAB_ARMS_FILE = "lab_arms.json"
@@ -165,4 +167,4 @@ def flange_target_in_base(model: URArmModel, T_L_F: np.ndarray, rail_s: float = 
 
 
 FAULTS = {FAULT_RANGE: "joint command beyond the range (clamped)", FAULT_SPEED: "joint command faster than dq_max "
-          "(rate-limited)", FAULT_LIMIT: "joint reached the end of its range while moving"}
+          "(rate-limited)", FAULT_LIMIT: "joint headed into the end of its range faster than it could stop"}

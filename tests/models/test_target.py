@@ -197,3 +197,19 @@ def test_nan_state_raises_naming_component_and_time():
     m = make_target()
     with pytest.raises(RuntimeError, match=r"Target: state not finite at t = 1\.001 s"):
         propagate_target(m, initial_state(m), 1.0, 0.01, N0, np.array([np.nan, 0, 0, 0, 0, 0]))
+
+
+def test_float_derivative_matches_the_array_form():
+    """The fast float form of the state derivative used by rk4_step equals target_state_derivative."""
+    from models.target import _derivative_floats, make_target, target_state_derivative
+    m = make_target({})
+    rng = np.random.default_rng(5)
+    for _ in range(10):
+        x = rng.normal(size=13)
+        x[6:10] /= np.linalg.norm(x[6:10])
+        wrench = rng.normal(size=6)
+        n = 1.1e-3 * rng.uniform()
+        ref = target_state_derivative(m, x, n, wrench)
+        fast = _derivative_floats(list(x), n, tuple(wrench[:3]), tuple(wrench[3:]), tuple(m.fixture.p_T_G), m.mass,
+                                  tuple(m.I_T))
+        assert np.abs(np.array(fast) - ref).max() < 1e-14 * max(1.0, np.abs(ref).max())

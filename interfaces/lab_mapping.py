@@ -1,0 +1,121 @@
+"""Ports of the LabMapping component: the hybrid HIL mapping between the simulated and the lab poses and wrenches."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from interfaces.ports import Component, Port, real
+
+_DATA = Path(__file__).resolve().parent.parent / "models" / "data"
+_ARMS = json.loads((_DATA / "lab_arms.json").read_text())
+_LAYOUT = json.loads((_DATA / "lab_layout.json").read_text())
+_DEV = json.loads((_DATA / "devices.json").read_text())
+_SET = _DEV["lab_mapping"]
+_Q0 = [0.0, 0.0, 0.0, 1.0]
+_ARM_FIELDS = {"d": "DH d", "a": "DH a", "alpha": "DH alpha", "q_min": "joint range, lower",
+               "q_max": "joint range, upper", "dq_max": "joint speed limits", "ddq_max": "joint acceleration limits"}
+
+
+def _param(e: dict, name: str, size: int, description: str, type_: str = "Real") -> Port:
+    if type_ == "Real":
+        return real(name, "parameter", size, e["unit"], "", e["value"], description, e["source"], "fixed")
+    return Port(name, "parameter", type_, start=e["value"], description=description, source=e["source"],
+                variability="fixed")
+
+
+def _arm_params() -> list[Port]:
+    out = []
+    for arm in ("ur5e", "ur10"):
+        for k, what in _ARM_FIELDS.items():
+            out.append(_param(_ARMS[arm][k], f"{arm}_{k}", 6, f"{arm}: {what} (as the {arm.upper()} FMU)"))
+    return out
+
+
+def _s(name: str, size: int, description: str, type_: str = "Real") -> Port:
+    return _param(_SET[name], name, size, description, type_)
+
+
+def _pose_out(p: str, q: str, frame: str, what: str) -> tuple[Port, Port]:
+    return (real(p, "output", 3, "m", frame, description=f"{what}: position"),
+            real(q, "output", 4, "1", frame, start=_Q0, description=f"{what}: orientation [x,y,z,w], w >= 0"))
+
+
+# Standalone start inputs: the default target (target_3u.json: fixture +x bar of a target 2 m along-track, axes of H)
+# with the chaser base at the Hill origin and the TCP 0.15 m out from the fixture, aligned for the grasp.
+_START = "assumed: standalone default, the TCP 0.15 m out from the default target's fixture, aligned for the grasp"
+
+LAB_MAPPING = Component(
+    name="LabMapping",
+    description="Hybrid HIL lab mapping: simulated chaser TCP and target fixture relative to the chaser base -> rail "
+                "position, UR5e and UR10 joint targets (analytic IK, rail redundancy, speed limits, workspace "
+                "violation per arm); measured joints, rail and Hex-E wrench -> measured relative pose and contact "
+                "wrenches in the simulation's frames",
+    default_step=1.0 / _ARMS["ur5e"]["rtde_hz"]["value"],
+    ports=(
+        *_arm_params(),
+        _param(_LAYOUT["ur5e_mount_on_carriage"], "ur5e_mount_on_carriage", 6,
+               "UR5e base [x, y, z, roll, pitch, yaw] relative to the rail point (s, 0, 0)"),
+        _param(_LAYOUT["ur10_base_L"], "ur10_base_L", 6, "UR10 base [x, y, z, roll, pitch, yaw] in L"),
+        _param(_LAYOUT["rail_length"], "rail_length", 1, "rail travel"),
+        _param(_LAYOUT["rail_speed_max"], "rail_speed_max", 1, "rail speed limit"),
+        _param(_DEV["rail"]["a_max"], "rail_a_max", 1, "rail acceleration limit"),
+        _param(_DEV["ur5e"]["tcp_offset"], "ur5e_tcp_offset", 1, "UR5e TCP along the flange z"),
+        _param(_DEV["ur10"]["grasp_F_T"], "ur10_grasp_F_T", 6, "mock-up body in the UR10 flange [x, y, z, r, p, y]"),
+        _s("rpy_L_B", 3, "virtual chaser base orientation in L [roll, pitch, yaw]"),
+        _s("yz_L_B", 2, "virtual chaser base y and z in L"),
+        _s("x_L_G", 1, "the fixture's x in L (the virtual base slides along x_L to keep it there)"),
+        _s("fixture", 1, "target grasp fixture id (target_3u.json), as the Target FMU's", "Integer"),
+        _s("q_ur5e_ref", 6, "UR5e configuration preferred at start (picks the branch)"),
+        _s("q_ur10_ref", 6, "UR10 configuration preferred at start (picks the branch)"),
+        _s("w_shoulder", 1, "redundancy cost weight: shoulder singularity"),
+        _s("w_elbow", 1, "redundancy cost weight: elbow singularity"),
+        _s("w_wrist", 1, "redundancy cost weight: wrist singularity"),
+        _s("w_limits", 1, "redundancy cost weight: joint range"),
+        _s("w_travel", 1, "redundancy cost weight: rail end stops"),
+        _s("w_ref", 1, "start search weight of |q - q_ur5e_ref|^2"),
+        _s("sing_eps", 1, "regularisation of the singularity terms"),
+        _s("redundancy_time", 1, "time constant of the rail's move to the cost minimum"),
+        _s("redundancy_step", 1, "finite-difference step of the cost along the rail"),
+        _s("redundancy_reach", 1, "largest Newton step of the rail cost"),
+        _s("speed_margin", 1, "fraction of every speed and acceleration limit the commands may use"),
+        _s("rail_margin", 1, "commanded carriage distance from the end stops"),
+        _s("rail_s0", 1, "start rail position (< 0: chosen by the start search)"),
+        _s("start_grid", 1, "grid points of the start search", "Integer"),
+        real("p_B_E", "input", 3, "m", "B", start=[0.22, 2.0, 0.0], description="simulated chaser TCP (Chaser.p_B_E)",
+             source=_START),
+        real("quat_B_E", "input", 4, "1", "B", start=[0.0, -0.7071067811865476, 0.0, 0.7071067811865476],
+             description="simulated chaser TCP orientation (Chaser.quat_B_E)", source=_START),
+        real("p_H_B", "input", 3, "m", "H", description="chaser base position (Chaser.p_H_B)"),
+        real("quat_H_B", "input", 4, "1", "H", start=_Q0, description="chaser base attitude (Chaser.quat_H_B)"),
+        real("p_H_G", "input", 3, "m", "H", start=[0.07, 2.0, 0.0], description="target fixture (Target.p_H_G)",
+             source=_START),
+        real("quat_H_G", "input", 4, "1", "H", start=[0.7071067811865476, 0.0, 0.7071067811865476, 0.0],
+             description="target fixture orientation (Target.quat_H_G)", source=_START),
+        real("q_ur5e_meas", "input", 6, "rad", description="measured UR5e joints (UR5e.q)"),
+        real("q_ur10_meas", "input", 6, "rad", description="measured UR10 joints (UR10.q)"),
+        real("rail_s_meas", "input", 1, "m", description="measured rail position (Rail.s_encoder)"),
+        real("wrench_tcp_comp", "input", 6, "N, N m", "E",
+             description="Hex-E compensated contact wrench on the gripper, torque about the TCP, TCP axes "
+                         "(HexE.wrench_tcp_comp)"),
+        real("rail_s_cmd", "output", 1, "m", "L", description="rail position target"),
+        real("q_ur5e_cmd", "output", 6, "rad", description="UR5e joint targets (servoJ)"),
+        real("q_ur10_cmd", "output", 6, "rad", description="UR10 joint targets (servoJ)"),
+        Port("workspace_violation", "output", "Integer",
+             description="0 none, 1 UR5e, 2 UR10, 3 rail: the first of them whose target could not be reproduced "
+                         "(no IK solution: previous target held; too fast: rate-limited)"),
+        Port("violation_mask", "output", "Integer", description="bits: 1 UR5e, 2 UR10, 4 rail"),
+        *_pose_out("p_L_B", "quat_L_B", "L", "virtual chaser base B in the lab"),
+        *_pose_out("p_L_tcp_cmd", "quat_L_tcp_cmd", "L", "UR5e TCP target in the lab"),
+        *_pose_out("p_L_mockup_cmd", "quat_L_mockup_cmd", "L", "mock-up body target in the lab"),
+        *_pose_out("p_E_G_meas", "quat_E_G_meas", "E", "measured fixture relative to the TCP"),
+        *_pose_out("p_B_E_meas", "quat_B_E_meas", "B", "measured TCP through the virtual base"),
+        *_pose_out("p_B_G_meas", "quat_B_G_meas", "B", "measured fixture through the virtual base"),
+        *_pose_out("p_H_G_meas", "quat_H_G_meas", "H", "measured fixture in H: simulated TCP + measured E -> G"),
+        real("wrench_E_meas", "output", 6, "N, N m", "H",
+             description="measured contact wrench on the chaser TCP [force, torque about E], in H (Chaser.wrench_E)"),
+        real("wrench_T_meas", "output", 6, "N, N m", "H",
+             description="the opposite wrench on the target [force, torque about G], in H (Target.wrench_T)"),
+        real("rel_pos_error", "output", 1, "m", description="measured vs simulated E -> G: position difference"),
+        real("rel_rot_error", "output", 1, "rad", description="measured vs simulated E -> G: rotation angle"),
+    ),
+)

@@ -1,0 +1,1 @@
+"""Tests of the lab device models (issue 5)."""
