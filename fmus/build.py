@@ -1,8 +1,10 @@
 """Builds every project FMU with pythonfmu into fmus/dist/, then completes its model description (units, structure)."""
 from __future__ import annotations
 
+import fcntl
 import hashlib
 import importlib
+import os
 import shutil
 import tempfile
 import xml.etree.ElementTree as ET
@@ -79,7 +81,6 @@ def _source_hash(name: str) -> str:
 
 def build(name: str, dist: Path = DIST, force: bool = False) -> Path:
     """Build one FMU (skipped when its sources are unchanged) and return its path."""
-    from pythonfmu.builder import FmuBuilder
 
     dist.mkdir(parents=True, exist_ok=True)
     target = dist / f"{name}.fmu"
@@ -87,6 +88,18 @@ def build(name: str, dist: Path = DIST, force: bool = False) -> Path:
     digest = _source_hash(name)
     if not force and target.exists() and stamp.exists() and stamp.read_text() == digest:
         return target
+    # several processes (parallel runs, tests) may ask at once: one builds, the others wait and reuse its FMU
+    with open(dist / f".{name}.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if not force and target.exists() and stamp.exists() and stamp.read_text() == digest:
+            return target
+        _build_locked(name, target, stamp, digest)
+    return target
+
+
+def _build_locked(name: str, target: Path, stamp: Path, digest: str) -> None:
+    from pythonfmu.builder import FmuBuilder
+
     mod, _, cls = FMUS[name].partition(":")
     with tempfile.TemporaryDirectory(prefix=f"hils_build_{name}_") as td:
         tmp = Path(td)
@@ -105,9 +118,10 @@ def build(name: str, dist: Path = DIST, force: bool = False) -> Path:
         out = FmuBuilder.build_FMU(script, dest=tmp / "out", project_files=files, canGetAndSetFMUstate=True,
                                    canSerializeFMUstate=True, needsExecutionTool=True)
         complete_model_description(Path(out), adapter_class(name).component)
-        shutil.move(str(out), target)
+        partial = target.with_name(f".{name}.{os.getpid()}.partial")
+        shutil.copyfile(out, partial)
+        os.replace(partial, target)  # atomic: a reader sees the old FMU or the new one, never half of one
     stamp.write_text(digest)
-    return target
 
 
 def build_all(dist: Path = DIST, force: bool = False) -> dict[str, Path]:

@@ -7,7 +7,7 @@ import numpy as np
 
 from fmus.adapter import ModelAdapter, ParameterError, Values
 from interfaces.contact import CONTACT
-from models.contact import ContactState, contact_step, inputs_from_ports, load_contact
+from models.contact import ContactState, PortLedger, contact_step, inputs_from_ports, load_contact, port_work_step
 from models.params import InvalidParameter
 
 
@@ -22,10 +22,18 @@ class ContactAdapter(ModelAdapter):
             raise ParameterError(e.parameter, e.message) from e
         self.s = ContactState()
         self.peak = (0.0, 0.0)
+        self.ledger = PortLedger()
+        self.history = (None, None)
 
     def _update(self, h: float, u: Values, y: Values) -> None:
         x = inputs_from_ports(u)
+        # the bodies apply an output of ours one step after we produce it: over the step that just ended the wrench
+        # in force is the one computed two calls ago
+        port_work_step(self.ledger, x, self.history[0])
         wrench_G, wrench_E, width = contact_step(self.p, self.s, x, h)
+        self.history = (self.history[1], wrench_G.copy())
+        y["energy_port_dissipated"][0] = self.ledger.work_in - self.s.stored
+        y["energy_injected"][0] = self.s.work_in - self.ledger.work_in
         y["wrench_G"][:], y["wrench_E"][:] = wrench_G, wrench_E
         y["object_width"][0] = width
         y["in_contact"][0] = bool(np.any(wrench_G[0:3]))
@@ -38,6 +46,8 @@ class ContactAdapter(ModelAdapter):
     def initialize(self, t0: float, u: Values, y: Values) -> None:
         self.s = ContactState()
         self.peak = (0.0, 0.0)
+        self.ledger = PortLedger()
+        self.history = (None, None)
         self._update(0.0, u, y)
 
     def step(self, t: float, h: float, u: Values, y: Values) -> None:
@@ -45,10 +55,19 @@ class ContactAdapter(ModelAdapter):
 
     def get_state(self) -> Any:
         s = self.s
-        return {"peak": list(self.peak), "engaged": s.engaged, "rest_p": s.rest_p_E_G.tolist(), "rest_R": s.rest_R_E_G.tolist(),
-                "dissipated": s.dissipated, "stored": s.stored, "slipping": s.slipping}
+        lg = self.ledger
+        hist = [None if w is None else w.tolist() for w in self.history]
+        return {"ledger": [lg.work_in, None if lg.last_p is None else lg.last_p.tolist(),
+                           None if lg.last_R is None else lg.last_R.tolist()], "history": hist,
+                "peak": list(self.peak), "engaged": s.engaged, "rest_p": s.rest_p_E_G.tolist(), "rest_R": s.rest_R_E_G.tolist(),
+                "dissipated": s.dissipated, "stored": s.stored, "slipping": s.slipping, "work_in": s.work_in}
 
     def set_state(self, state: Any) -> None:
+        w, lp, lr = state["ledger"]
+        self.ledger = PortLedger(w, None if lp is None else np.array(lp), None if lr is None else np.array(lr))
+        self.history = tuple(None if h is None else np.array(h) for h in state["history"])
         self.peak = tuple(state["peak"])
-        self.s = ContactState(bool(state["engaged"]), np.array(state["rest_p"]), np.array(state["rest_R"]),
-                              float(state["dissipated"]), float(state["stored"]), bool(state["slipping"]))
+        self.s = ContactState(engaged=bool(state["engaged"]), rest_p_E_G=np.array(state["rest_p"]),
+                              rest_R_E_G=np.array(state["rest_R"]), dissipated=float(state["dissipated"]),
+                              stored=float(state["stored"]), work_in=float(state["work_in"]),
+                              slipping=bool(state["slipping"]))

@@ -28,7 +28,15 @@ CONTACT = Component(
         Port("in_contact", "output", "Boolean", description="any contact force (penalty or grasp)"),
         Port("engaged", "output", "Boolean", description="the grasp coupling holds the fixture"),
         Port("slipping", "output", "Boolean", description="the coupling wrench is at its friction cap"),
-        real("energy_dissipated", "output", 1, "J", description="energy taken out by damping and slip since t0"),
+        real("energy_dissipated", "output", 1, "J",
+             description="energy taken out by damping and slip since t0, by the contact's own ledger (its wrench "
+                         "times the relative twist at each step)"),
+        real("energy_port_dissipated", "output", 1, "J",
+             description="the same by the bodies' ledger: the wrench in force over each step (ours, applied one step "
+                         "after we output it) times the relative motion over that step, less the stored energy"),
+        real("energy_injected", "output", 1, "J",
+             description="energy the sample-and-hold and delay of the loop add: own ledger minus bodies' ledger "
+                         "(positive: the co-simulation makes the contact less dissipative than modelled)"),
         real("energy_stored", "output", 1, "J", description="potential energy in the contact springs now"),
         real("peak_force", "output", 1, "N", description="largest contact force magnitude since t0 (every step)"),
         real("peak_torque", "output", 1, "N m", description="largest contact torque about E since t0 (every step)"),

@@ -24,6 +24,7 @@ CONTROLLER = Component(
                 "pose, wheels hold the base attitude), 2 close (on-off gripper), 3 hold (impedance), 4 stow (PD), "
                 "5 done, 6 abort (safe hold: arm braked, wheels at zero torque, reason in abort_reason)",
     default_step=_SET["control_period"]["value"],
+    wall_clock_outputs=("mpc_solve_s",),
     ports=tuple(param(_SET, n) for n in _SET if not n.startswith("_")) + (
         Port("solver", "parameter", "String", start="qpoases", variability="fixed",
              description="QP solver of both MPC layers: qpoases or daqp (CasADi conic plugins)",

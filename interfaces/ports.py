@@ -88,6 +88,7 @@ class Component:
     ports: tuple[Port, ...]
     default_step: float = 1e-3  # s, the communication step this component is built for
     extra: dict = field(default_factory=dict)
+    wall_clock_outputs: tuple[str, ...] = ()  # outputs that measure the host's time (solver timings): not reproducible
 
     def __post_init__(self) -> None:
         seen: set[str] = set()

@@ -254,16 +254,20 @@ class ChaserOutputs:
 
 
 def observe(cm: ChaserModel, data: ChaserData, q: np.ndarray, v: np.ndarray) -> ChaserOutputs:
-    """All outputs at (q, v)."""
+    """All outputs at (q, v), from one pinocchio pass (computeAllTerms: kinematics, joint Jacobians, centroidal map
+    and momentum, COM, kinetic energy); the same quantities as momentum() and generalized_jacobian() give."""
     model, d = cm.pin_model, data.pin
-    pin.forwardKinematics(model, d, q, v)
+    pin.computeAllTerms(model, d, q, v)
     oME = pin.updateFramePlacement(model, d, cm.frame_E).copy()
     vE = pin.getFrameVelocity(model, d, cm.frame_E, LWA)
-    R = d.oMi[cm.base_joint].rotation
+    J = pin.getFrameJacobian(model, d, cm.frame_E, LWA)
+    A = d.Ag
+    x, info = dgesv(A[:, cm.v_base], A[:, cm.v_arm])[2:]
+    if info != 0:
+        raise np.linalg.LinAlgError(f"chaser: base block of the centroidal momentum map is singular (info {info})")
     oMB = d.oMi[cm.base_joint]
+    R = oMB.rotation
     BME = oMB.actInv(oME)
-    h_lin, h_ang = momentum(cm, data, q, v)
-    com = d.com[0].copy()
     return ChaserOutputs(
         p_H_B=q[0:3].copy(), quat_H_B=q[3:7].copy(),
         v_B_H=np.concatenate([R @ v[0:3], R @ v[3:6]]),
@@ -271,7 +275,23 @@ def observe(cm: ChaserModel, data: ChaserData, q: np.ndarray, v: np.ndarray) -> 
         p_H_E=oME.translation.copy(), quat_H_E=_quat(oME.rotation),
         v_E_H=np.concatenate([vE.linear, vE.angular]),
         p_B_E=BME.translation.copy(), quat_B_E=_quat(BME.rotation),
-        p_H_com=com, h_lin_H=h_lin, h_ang_H=h_ang,
-        gjm=generalized_jacobian(cm, data, q).reshape(-1),
-        kinetic_energy=np.array([pin.computeKineticEnergy(model, d, q, v)]),
+        p_H_com=d.com[0].copy(), h_lin_H=d.hg.linear.copy(), h_ang_H=d.hg.angular.copy(),
+        gjm=(J[:, cm.v_arm] - J[:, cm.v_base] @ x).reshape(-1),
+        kinetic_energy=np.array([d.kinetic_energy]),
     )
+
+
+def arm_torques_for(cm: ChaserModel, data: ChaserData, q: np.ndarray, v: np.ndarray, ddq_arm: np.ndarray,
+                    tau_rw: np.ndarray) -> np.ndarray:
+    """Inverse dynamics of the floating chaser: the arm torques that give the arm accelerations ddq_arm while the
+    base is free (no base wrench) and the wheels get tau_rw. With M a + c = tau (pinocchio, no external force), the
+    base and wheel rows give their accelerations, [M_bb M_bw; M_wb M_ww] [a_b; a_w] = [0; tau_rw] - c_bw - M_(bw)m
+    ddq_arm, and the arm rows the torques."""
+    model, d = cm.pin_model, data.pin
+    M = pin.crba(model, d, q)
+    c = pin.nle(model, d, q, v)
+    n = cm.v_arm.start  # base (6) and wheels (3) come first
+    rhs = -c[:n] - M[:n, cm.v_arm] @ ddq_arm
+    rhs[cm.v_rw] += tau_rw
+    a = np.linalg.solve(M[:n, :n], rhs)
+    return M[cm.v_arm, :n] @ a + M[cm.v_arm, cm.v_arm] @ ddq_arm + c[cm.v_arm]

@@ -57,8 +57,9 @@ class ContactState:
     engaged: bool = False
     rest_p_E_G: np.ndarray = field(default_factory=lambda: np.zeros(3))   # coupling rest pose of G in E (E axes)
     rest_R_E_G: np.ndarray = field(default_factory=lambda: np.eye(3))
-    dissipated: float = 0.0   # J, damping and slip since t0
+    dissipated: float = 0.0   # J, damping and slip since t0 (work_in - stored)
     stored: float = 0.0       # J, potential energy in the springs now
+    work_in: float = 0.0      # J, work done on the contact by the relative motion since t0
     slipping: bool = False
 
 
@@ -133,7 +134,8 @@ def contact_step(p: ContactParams, s: ContactState, x: ContactInputs, h: float) 
     The grasp engages when the gripper reports a grasp and the bar is between the pads; the coupling's rest pose is the
     relative pose at that moment. Its spring-damper wrench is capped by friction: force by mu * 2 * grip force, torque
     by mu * 2 * grip force * friction_radius; beyond a cap the rest pose slides (slip) and the spring energy released
-    is counted as dissipated. `s.dissipated` integrates damping power and slip losses; `s.stored` is the spring energy.
+    is lost. `s.work_in` integrates the power the relative motion feeds into the contact (applied wrench times relative
+    twist, one value per step), `s.stored` is the spring energy now and `s.dissipated` = work_in - stored.
     """
     r, R_E_G, vr, wr = relative_motion(x)
     width = object_width(p, r, R_E_G, x.width)
@@ -156,28 +158,50 @@ def contact_step(p: ContactParams, s: ContactState, x: ContactInputs, h: float) 
             s.slipping = True
             f = f * (f_cap / nf)
             e_new = -f / p.k_lin
-            s.dissipated += 0.5 * p.k_lin * (e_p @ e_p - e_new @ e_new)
             s.rest_p_E_G = r - e_new
             e_p = e_new
         if nt > t_cap:
             s.slipping = True
             t = t * (t_cap / nt)
             e_new = -t / p.k_rot
-            s.dissipated += 0.5 * p.k_rot * (e_R @ e_R - e_new @ e_new)
             s.rest_R_E_G = pin.exp3(-e_new) @ R_E_G
             e_R = e_new
         s.stored = 0.5 * p.k_lin * (e_p @ e_p) + 0.5 * p.k_rot * (e_R @ e_R)
-        s.dissipated += h * (p.d_lin * (vr @ vr) + p.d_rot * (wr @ wr))
         f_E_axes, t_E_axes = f, t
     else:
         s.slipping = False
-        f_E_axes, energy, power = _penalty(p, r, vr, x.width)
+        f_E_axes, s.stored, _ = _penalty(p, r, vr, x.width)
         t_E_axes = np.zeros(3)
-        s.stored = energy
-        s.dissipated += h * power
+    # energy bookkeeping from the wrench actually applied: the relative motion does work -(f . vr + t . wr) on the
+    # contact; what it does not store, it dissipates (damping and slip)
+    s.work_in += -h * float(f_E_axes @ vr + t_E_axes @ wr)
+    s.dissipated = s.work_in - s.stored
     F = x.R_H_E @ f_E_axes
     T_G = x.R_H_E @ t_E_axes
     wrench_G = np.concatenate([F, T_G])
     d = x.p_H_G - x.p_H_E
     wrench_E = np.concatenate([-F, -(T_G + cross(d, F))])
     return wrench_G, wrench_E, width
+
+
+@dataclass
+class PortLedger:
+    """Energy the bodies actually exchanged with the contact: the wrench in force over each step times the relative
+    motion over that step (the passivity-observer view). It differs from the contact's own ledger (wrench and relative
+    twist at the sample times) by the energy the sample-and-hold and the delay of the loop inject."""
+
+    work_in: float = 0.0                 # J, work the relative motion did against the applied wrench since t0
+    last_p: np.ndarray | None = None     # relative position of G in E (H axes) at the previous call
+    last_R: np.ndarray | None = None     # R_H_G R_H_E^T ... relative attitude at the previous call (H axes)
+
+
+def port_work_step(ledger: PortLedger, x: ContactInputs, applied_wrench_G: np.ndarray | None) -> None:
+    """Add the work of the wrench on the fixture that was in force since the previous call over the relative motion
+    since then: -(F . d(p_G - p_E)_rel + tau_G . dtheta_rel), relative motion seen from E, in H axes."""
+    d = x.R_H_E.T @ (x.p_H_G - x.p_H_E)         # G in E, E axes
+    R_rel = x.R_H_E.T @ x.R_H_G
+    if ledger.last_p is not None and applied_wrench_G is not None:
+        dp = x.R_H_E @ (d - ledger.last_p)        # relative displacement, H axes
+        dth = x.R_H_E @ pin.log3(R_rel @ ledger.last_R.T)
+        ledger.work_in += -float(applied_wrench_G[0:3] @ dp + applied_wrench_G[3:6] @ dth)
+    ledger.last_p, ledger.last_R = d, R_rel

@@ -16,7 +16,8 @@ from models.chaser_model import ChaserModel, build_model
 from models.contact import grasp_pose_G_E, load_contact
 from models.control import phases as ph
 from models.control.fixture_prediction import predict_fixture
-from models.control.laws import impedance_torques, pd_torques, quintic, quintic_duration
+from models.chaser import arm_torques_for, create_data
+from models.control.laws import impedance_accel, pd_accel, quintic, quintic_duration
 from models.control.mpc import ArmMPC, ArmMPCParams, BaseMPC, BaseMPCParams, attitude_error
 from models.control.prediction import build_prediction_model, with_payload
 from models.control.qp import IDLE, OK
@@ -179,6 +180,9 @@ class CaptureController:
         self.p = p
         self.cm = chaser if chaser is not None else build_model()
         self.pm = build_prediction_model(self.cm)
+        self._data = create_data(self.cm)
+        self._q_full = np.zeros(self.cm.pin_model.nq)
+        self._v_full = np.zeros(self.cm.pin_model.nv)
         cp = self.cm.params
         self.shoulder_B = np.asarray(cp.arm_mount_p_B, float) + \
             pin.rpy.rpyToMatrix(np.asarray(cp.arm_mount_rpy_B, float)) @ np.array([0.0, 0.0, cp.arm_d[0]])
@@ -291,10 +295,11 @@ class CaptureController:
         dq1 = m.dq_arm + T * self.u_prev
         p_E, R_E, r_c, J_E, J_rf, M_eff, A_L, I_c, H_mm, J_P = (np.array(x) for x in self.pm.kinematics(q1))
         p_E, r_c = p_E.reshape(-1), r_c.reshape(-1)
+        M_payload = None
         if self.phase in (ph.HOLD, ph.STOW, ph.DONE):  # the held target moves with the gripper: add its inertia
             R_B_T = R_H_B.T @ R_H_T
-            M_eff = with_payload(H_mm, J_P, self.pm.total_mass, J_E, p.target_mass,
-                                 R_H_B.T @ (m.p_H_T - m.p_H_E), R_B_T @ np.diag(p.target_inertia) @ R_B_T.T)
+            M_payload = with_payload(H_mm, J_P, self.pm.total_mass, J_E, p.target_mass,
+                                     R_H_B.T @ (m.p_H_T - m.p_H_E), R_B_T @ np.diag(p.target_inertia) @ R_B_T.T)
         N = p.mpc_horizon
         ddq_plan = np.zeros((N, 6))
         solve_s, status, viol = 0.0, IDLE, 0.0
@@ -302,10 +307,9 @@ class CaptureController:
         if self.phase in (ph.APPROACH, ph.REACH, ph.CLOSE):
             if self.phase == ph.APPROACH:
                 # hold the arm still where it is
-                tau = pd_torques(M_eff, q1, dq1, m.q_arm, np.zeros(6), np.zeros(6), p.stow_omega, p.stow_zeta)
-                self.u_prev = np.zeros(6)
+                u = pd_accel(q1, dq1, m.q_arm, np.zeros(6), np.zeros(6), p.stow_omega, p.stow_zeta)
             else:
-                tau, ddq_plan, r = self._reach(m, t, R_H_B, R_H_T, R_H_G, q1, dq1, p_E, R_E, r_c, J_rf, M_eff, A_L)
+                u, ddq_plan, r = self._reach(m, t, R_H_B, R_H_T, R_H_G, q1, dq1, p_E, R_E, r_c, J_rf, M_eff, A_L)
                 solve_s, status, viol = r.result.seconds, r.result.status, r.violation
                 if status != OK:
                     self._enter(ph.ABORT, t, ph.MPC_FAILED)
@@ -314,8 +318,7 @@ class CaptureController:
         elif self.phase == ph.HOLD:
             if self.hold_ref is None:
                 self.hold_ref = m.q_arm.copy()
-            tau = impedance_torques(M_eff, q1, dq1, self.hold_ref, p.imp_omega, p.imp_zeta)
-            self.u_prev = np.linalg.solve(M_eff, tau)
+            u = impedance_accel(q1, dq1, self.hold_ref, p.imp_omega, p.imp_zeta)
             w_rel = np.linalg.norm(m.v_T_H[3:6] - m.v_B_H[3:6])
             if elapsed >= p.t_hold and (w_rel < p.hold_rate_tol or elapsed >= 4.0 * p.t_hold):
                 self._enter(ph.STOW, t)
@@ -325,8 +328,7 @@ class CaptureController:
             for k in range(N):
                 ddq_plan[k] = quintic(q_s, p.q_home, dur, t + T + (k + 0.5) * p.mpc_dt - t_s)[2]
             q_r, dq_r, ddq_r = quintic(q_s, p.q_home, dur, t + T - t_s)
-            tau = pd_torques(M_eff, q1, dq1, q_r, dq_r, ddq_r, p.stow_omega, p.stow_zeta)
-            self.u_prev = ddq_r
+            u = pd_accel(q1, dq1, q_r, dq_r, ddq_r, p.stow_omega, p.stow_zeta)
             if self.phase == ph.STOW and t - t_s >= dur:
                 att = np.linalg.norm(attitude_error(self.R_base_ref, R_H_B))
                 w_rel = np.linalg.norm(m.v_T_H[3:6] - m.v_B_H[3:6])
@@ -340,6 +342,18 @@ class CaptureController:
             cmd.mpc_solve_s, cmd.mpc_status = solve_s + bplan.result.seconds, bplan.result.status
             return self._safe(cmd, m)
         self.tau_rw_prev = tau_rw
+        # the arm torques for the accelerations u through the floating-base dynamics (Coriolis and the coupling with
+        # the free base and the wheels included), plus the held target's inertia (the nominal model lacks it)
+        R = R_H_B
+        self._q_full[3:7] = m.quat_H_B / np.linalg.norm(m.quat_H_B)
+        self._q_full[self.cm.q_arm] = q1
+        v = self._v_full
+        v[0:3], v[3:6] = R.T @ m.v_B_H[0:3], R.T @ m.v_B_H[3:6]
+        v[self.cm.v_rw], v[self.cm.v_arm] = m.w_rw, dq1
+        tau = arm_torques_for(self.cm, self._data, self._q_full, v, u, tau_rw)
+        if M_payload is not None:
+            tau = tau + (M_payload - M_eff) @ u
+        self.u_prev = u
         cmd.tau_arm = np.clip(tau, -p.arm_tau_max, p.arm_tau_max)
         cmd.tau_rw = tau_rw
         cmd.gripper_close = self.closed
@@ -353,11 +367,11 @@ class CaptureController:
         """Arm layer: track the (pre-)grasp pose of the predicted fixture; shrink the standoff once aligned."""
         p, T, N = self.p, self.p.control_period, self.p.mpc_horizon
         # fixture one period ahead, then over the horizon from there
-        P1, R1, V1 = predict_fixture(m.p_H_T, R_H_T, m.v_T_H[0:3], m.w_T, R_H_G, m.p_H_G, p.target_inertia, T, 1)
+        P1, R1, V1 = predict_fixture(m.p_H_T, R_H_T, m.v_T_H[0:3], m.w_T, R_H_G, m.p_H_G, p.target_inertia, T, 1, 1)
         pT1 = m.p_H_T + T * m.v_T_H[0:3]
         RT1 = R1[0] @ (R_H_G.T @ R_H_T)
         w_T1 = RT1.T @ V1[0, 3:6]
-        P, RG, V = predict_fixture(pT1, RT1, m.v_T_H[0:3], w_T1, R1[0], P1[0], p.target_inertia, p.mpc_dt, N)
+        P, RG, V = predict_fixture(pT1, RT1, m.v_T_H[0:3], w_T1, R1[0], P1[0], p.target_inertia, p.mpc_dt, N, 1)
         # pre-grasp offset along the fixture normal, shrinking once aligned
         off = self.p_G_E + np.array([0.0, 0.0, self.standoff])
         p_des = P + np.einsum("kij,j->ki", RG, off)
@@ -377,9 +391,7 @@ class CaptureController:
         Jp, Jr = R_H_B @ J_rf[0:3], R_H_B @ J_rf[3:6]
         Jv = np.vstack([Jp, Jr])
         plan = self.arm.solve(q1, dq1, p_E_H, Jp, Jr, Jv, M_eff, A_L, p_des, phi, v_des)
-        if plan.result.status == OK:
-            self.u_prev = plan.ddq[0].copy()
-        return M_eff @ plan.ddq[0], plan.ddq, plan
+        return plan.ddq[0].copy(), plan.ddq, plan
 
     def _safe(self, cmd: Command, m: Measurements) -> Command:
         """After an abort: arm joints braked (computed-torque damping), wheels at zero torque, gripper kept as it is."""

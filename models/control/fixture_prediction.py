@@ -7,10 +7,11 @@ import pinocchio as pin
 from models.rigid_body import euler_rigid_body_rates
 
 
-def predict_fixture(p_H_T, R_H_T, v_H_T, w_T, R_H_G, p_H_G, I_T, dt: float, N: int, substeps: int = 2):
+def predict_fixture(p_H_T, R_H_T, v_H_T, w_T, R_H_G, p_H_G, I_T, dt: float, N: int, substeps: int = 1):
     """Fixture poses and twists at t + k dt, k = 1..N: (p (N,3), R (N,3,3), twist (N,6) [point velocity, angular]).
 
-    The target turns torque-free with principal inertia I_T (Euler's equations, RK2 in substeps) and its centre of
+    The target turns torque-free with principal inertia I_T (Euler's equations, RK2 in substeps: one step of 0.25 s
+    at 0.05 rad/s errs by ~(w dt)^3 ~ 2e-6 rad, far under the capture envelope) and its centre of
     mass drifts at constant velocity (CW accelerations are ~1e-6 m/s^2 at these distances: left out). The fixture
     offset is taken from the measured poses, so the prediction needs no fixture table.
     """

@@ -5,15 +5,14 @@ import numpy as np
 import pinocchio as pin
 
 
-def impedance_torques(M_eff: np.ndarray, q: np.ndarray, dq: np.ndarray, q_ref: np.ndarray, omega: float,
-                      zeta: float) -> np.ndarray:
-    """Joint-space impedance about the configuration at the grasp: tau = M_eff (omega^2 (q_ref - q) - 2 zeta omega dq).
+def impedance_accel(q: np.ndarray, dq: np.ndarray, q_ref: np.ndarray, omega: float, zeta: float) -> np.ndarray:
+    """Joint-space impedance about the configuration at the grasp: ddq = omega^2 (q_ref - q) - 2 zeta omega dq.
 
-    Scaled by the arm's own inertia, the TCP behaves as a spring-damper of natural frequency omega whatever the
-    configuration, soft enough that the held target's momentum is taken up by small joint motions (the contact wrench
-    stays at the level of target mass x TCP acceleration), and slow enough to stay stable at the control rate.
+    Realised through the arm's own inertia (computed torque), the TCP behaves as a spring-damper of natural frequency
+    omega whatever the configuration: soft enough that the held target's momentum is taken up by small joint motions
+    (the contact wrench stays at the level of target mass x TCP acceleration), slow enough for the control rate.
     """
-    return M_eff @ (omega * omega * (q_ref - q) - 2.0 * zeta * omega * dq)
+    return omega * omega * (q_ref - q) - 2.0 * zeta * omega * dq
 
 
 def quintic(q0: np.ndarray, q1: np.ndarray, T: float, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -31,6 +30,6 @@ def quintic_duration(q0: np.ndarray, q1: np.ndarray, speed: float) -> float:
     return max(1.875 * float(np.max(np.abs(q1 - q0))) / speed, 0.5)
 
 
-def pd_torques(M_eff, q, dq, q_ref, dq_ref, ddq_ref, omega, zeta) -> np.ndarray:
-    """Computed-torque PD: M_eff (ddq_ref + omega^2 (q_ref - q) + 2 zeta omega (dq_ref - dq))."""
-    return M_eff @ (ddq_ref + omega * omega * (q_ref - q) + 2.0 * zeta * omega * (dq_ref - dq))
+def pd_accel(q, dq, q_ref, dq_ref, ddq_ref, omega, zeta) -> np.ndarray:
+    """Computed-torque PD: ddq = ddq_ref + omega^2 (q_ref - q) + 2 zeta omega (dq_ref - dq)."""
+    return ddq_ref + omega * omega * (q_ref - q) + 2.0 * zeta * omega * (dq_ref - dq)

@@ -76,7 +76,14 @@ class ArmMPC:
     def __init__(self, p: ArmMPCParams):
         self.p = p
         N = p.horizon
-        self.Sq, self.Sv, self.steps = _integrator_maps(N, p.dt, 6)
+        # the maps are kron(S, I6) of scalar N x N integrator matrices: every product below is done on the small
+        # factors (kron(S, J) = kron(I, J) kron(S, I)), so a solve builds its QP in a few small products
+        self.sq, self.sv, steps = _integrator_maps(N, p.dt, 1)
+        self.steps = steps
+        self.Sq, self.Sv = np.kron(self.sq, np.eye(6)), np.kron(self.sv, np.eye(6))
+        self.sq2, self.sv2 = self.sq.T @ self.sq, self.sv.T @ self.sv
+        self.A = np.zeros((4 * 6 * N - 3 * N, 6 * N))
+        self.A[0:6 * N], self.A[6 * N:12 * N] = self.Sq, self.Sv
         self.qp = DenseQP(6 * N, 3 * 6 * N + 3 * N, p.solver)
 
     def solve(self, q0, dq0, p_E0, J_pos, J_rot, J_vel, M_eff, A_L, p_des, phi_des, v_des) -> ArmPlan:
@@ -84,20 +91,22 @@ class ArmMPC:
         attitude and twist (H); M_eff: joint inertia; A_L: base reaction per joint acceleration (B); p_des (N,3),
         phi_des (N,3) = log(R_des,k R_E0^T) in H, v_des (N,6): the targets."""
         p, N = self.p, self.p.horizon
-        Sq, Sv, steps = self.Sq, self.Sv, self.steps
-        dq_lin = np.tile(dq0, N) * steps                          # free-drift part of q_k - q_0
-        Bp = np.kron(np.eye(N), J_pos) @ Sq
-        ap = (np.kron(np.eye(N), J_pos) @ dq_lin) + np.tile(p_E0, N) - p_des.reshape(-1)
-        Br = np.kron(np.eye(N), J_rot) @ Sq
-        ar = (np.kron(np.eye(N), J_rot) @ dq_lin) - phi_des.reshape(-1)
-        Bv = np.kron(np.eye(N), J_vel) @ Sv
-        av = np.tile(J_vel @ dq0, N) - v_des.reshape(-1)
-        H = 2.0 * (p.w_pos * Bp.T @ Bp + p.w_att * Br.T @ Br + p.w_vel * Bv.T @ Bv) + 2.0 * p.w_acc * np.eye(6 * N)
-        g = 2.0 * (p.w_pos * Bp.T @ ap + p.w_att * Br.T @ ar + p.w_vel * Bv.T @ av)
-        q_free = np.tile(q0, N) + dq_lin
+        sq, sv, steps = self.sq, self.sv, self.steps
+        # residuals at zero acceleration (drift) per step k, as (N, dim) arrays
+        ap = steps[:, None] * (J_pos @ dq0) + p_E0 - p_des
+        ar = steps[:, None] * (J_rot @ dq0) - phi_des
+        av = (J_vel @ dq0) - v_des
+        H = (np.kron(self.sq2, 2.0 * (p.w_pos * J_pos.T @ J_pos + p.w_att * J_rot.T @ J_rot))
+             + np.kron(self.sv2, 2.0 * p.w_vel * J_vel.T @ J_vel))
+        H[np.diag_indices_from(H)] += 2.0 * p.w_acc
+        g = 2.0 * (sq.T @ (p.w_pos * ap @ J_pos + p.w_att * ar @ J_rot) + sv.T @ (p.w_vel * av @ J_vel)).reshape(-1)
+        q_free = (q0 + steps[:, None] * dq0).reshape(-1)
         tau_lim = p.tau_margin * np.tile(p.tau_max, N)
         react = p.react_max * np.ones(3 * N)
-        A = np.vstack([Sq, Sv, np.kron(np.eye(N), M_eff), np.kron(np.eye(N), A_L)])
+        A = self.A
+        for k in range(N):
+            A[12 * N + 6 * k:12 * N + 6 * k + 6, 6 * k:6 * k + 6] = M_eff
+            A[18 * N + 3 * k:18 * N + 3 * k + 3, 6 * k:6 * k + 6] = A_L
         lba = np.concatenate([np.tile(p.q_min, N) - q_free, -np.tile(p.dq_max, N) - np.tile(dq0, N), -tau_lim, -react])
         uba = np.concatenate([np.tile(p.q_max, N) - q_free, np.tile(p.dq_max, N) - np.tile(dq0, N), tau_lim, react])
         lbx, ubx = -np.tile(p.ddq_max, N), np.tile(p.ddq_max, N)
@@ -107,7 +116,8 @@ class ArmMPC:
         r = self.qp.solve(H, g, A, lba, uba, lbx, ubx)
         viol = max_violation(r.x, A, lba, uba, lbx, ubx) if r.status == OK else float("inf")
         u = r.x.reshape(N, 6)
-        return ArmPlan(u, (q_free + Sq @ r.x).reshape(N, 6), (np.tile(dq0, N) + Sv @ r.x).reshape(N, 6), r, viol)
+        return ArmPlan(u, (q_free + self.Sq @ r.x).reshape(N, 6), (np.tile(dq0, N) + self.Sv @ r.x).reshape(N, 6), r,
+                       viol)
 
 
 @dataclass

@@ -17,6 +17,11 @@ from master.system import System
 STEPS = {"Orbit": (5, 1.0), "Target": (50, 1e-3), "Chaser": (50, 1e-3)}
 
 
+def _steps(name: str) -> tuple[int, float]:
+    """Steps and step size for the checks: the table above, else 20 steps of the component's own step."""
+    return STEPS.get(name) or (20, adapter_class(name).component.default_step)
+
+
 @pytest.fixture(scope="module", params=sorted(FMUS))
 def fmu(request):
     return request.param, build(request.param)
@@ -60,7 +65,7 @@ def test_resources_and_variables(fmu):
 def test_outputs_equal_the_model(fmu, tmp_path):
     """The FMU stepped by our master gives exactly what its adapter (the model functions) gives directly."""
     name, path = fmu
-    n, h = STEPS[name]
+    n, h = _steps(name)
     s = System("one", start=0.0, stop=n * h, step=h)
     s.add("x", path)
     rec = tmp_path / "out.parquet"
@@ -79,6 +84,8 @@ def test_outputs_equal_the_model(fmu, tmp_path):
         a.step(k * h, h, u, y)
         rows.append({kk: v.copy() for kk, v in y.items()})
     for p in comp.outputs:
+        if p.name in comp.wall_clock_outputs:
+            continue
         for i, col in enumerate(p.scalar_names()):
             got = table.column(f"x.{col}").to_numpy()
             want = np.array([r[p.name][i] for r in rows])
@@ -97,8 +104,10 @@ def test_fmu_state_restores_the_model(fmu):
     f.setupExperiment(startTime=0.0)
     f.enterInitializationMode()
     f.exitInitializationMode()
-    n, h = STEPS[name]
-    outs = [v.valueReference for v in md.modelVariables if v.causality == "output"]
+    n, h = _steps(name)
+    skip = adapter_class(name).component.wall_clock_outputs
+    outs = [v.valueReference for v in md.modelVariables
+            if v.causality == "output" and v.type == "Real" and v.name.split("[")[0] not in skip]
     for k in range(3):
         f.doStep(k * h, h)
     state = f.getFMUstate()
@@ -108,7 +117,9 @@ def test_fmu_state_restores_the_model(fmu):
     f.setFMUstate(state)
     for k in range(3, 6):
         f.doStep(k * h, h)
-    assert f.getReal(outs) == first
+    # equal to round-off (the Controller's QP warm start is not part of its state: a restored controller solves
+    # cold once, which changes the last bits of its plan)
+    np.testing.assert_allclose(f.getReal(outs), first, rtol=1e-12, atol=1e-12)
     f.freeFMUstate(state)
     f.terminate()
     f.freeInstance()

@@ -30,7 +30,7 @@ def _inputs(t: float) -> dict:
 def test_ports_match_model_and_parameter_set():
     assert issubclass(ChaserAdapter, ModelAdapter) and ChaserAdapter.component is CHASER
     fields = {f.name for f in dataclasses.fields(ch.ChaserOutputs)}
-    assert {p.name for p in CHASER.outputs} == fields
+    assert {p.name for p in CHASER.outputs} == fields | {"actuator_work"}  # the adapter accumulates the work
     params, sources = load_params(), parameter_sources()
     for port in CHASER.parameters:
         assert np.allclose(port.starts(), np.ravel(getattr(params, port.name))), port.name
@@ -49,16 +49,19 @@ def test_adapter_outputs_equal_model_functions(mode):
     data = ch.create_data(cm)
     q, v = ch.initial_state_from_params(cm)
     ref = ch.observe(cm, data, q, v)
-    for p in CHASER.outputs:
+    for p in CHASER.outputs[:-1]:
         assert np.array_equal(y[p.name], getattr(ref, p.name)), p.name
+    work = [0.0]
     for k in range(n):
         t = k * h
         u = _inputs(t)
         adapter.step(t, h, u, y)
-        q, v = ch.simulate(cm, data, q, v, t, h, mode, u["tau_arm"], u["tau_rw"], u["wrench_base_B"], u["wrench_E"])
+        q, v = ch.simulate(cm, data, q, v, t, h, mode, u["tau_arm"], u["tau_rw"], u["wrench_base_B"], u["wrench_E"],
+                           work=work)
     ref = ch.observe(cm, data, q, v)
-    for p in CHASER.outputs:
+    for p in CHASER.outputs[:-1]:
         assert np.array_equal(y[p.name], getattr(ref, p.name)), p.name
+    assert y["actuator_work"][0] == work[0] and (mode == 0 or work[0] != 0.0)
     assert np.abs(y["dq_arm"]).max() > 1e-3 and adapter.t == pytest.approx(n * h)
 
 

@@ -252,3 +252,34 @@ def test_bad_parameters_are_refused_by_name(field, value):
     with pytest.raises(InvalidParameter) as e:
         load_params(**{field: value})
     assert e.value.parameter == field
+
+
+@pytest.mark.parametrize("mode", [ch.FREE_FLOATING, ch.ROTATION_FLOATING])
+def test_kinetic_energy_changes_by_the_actuator_work(cm, mode):
+    """No external force: the kinetic energy output changes by exactly the accumulated motor work (trapezoidal
+    work per 1 ms step: relative error O(h^2))."""
+    data = ch.create_data(cm)
+    q, v = ch.initial_state_from_params(cm)
+    ke0 = ch.observe(cm, data, q, v).kinetic_energy[0]
+    work = [0.0]
+    tau_arm = lambda t: np.array([2.0, -3.0, 1.5, 0.3, -0.2, 0.1]) * np.cos(2.0 * t)
+    q, v = ch.simulate(cm, data, q, v, 0.0, 2.0, mode, tau_arm, np.array([0.3, -0.2, 0.1]), work=work)
+    ke = ch.observe(cm, data, q, v).kinetic_energy[0]
+    assert ke > 0.1
+    assert abs((ke - ke0) - work[0]) < 1e-6 * abs(work[0])
+
+
+def test_arm_torques_for_gives_the_asked_accelerations(cm):
+    """Forward dynamics of the torques from arm_torques_for reproduce the requested arm accelerations (1e-9)."""
+    data = ch.create_data(cm)
+    rng = np.random.default_rng(11)
+    q, v = ch.initial_state_from_params(cm)
+    q = pin.integrate(cm.pin_model, q, rng.normal(size=15) * 0.5)
+    v = rng.normal(size=15) * 0.2
+    ddq = rng.normal(size=6) * 0.3
+    tau_rw = np.array([0.1, -0.05, 0.2])
+    tau = np.zeros(15)
+    tau[cm.v_arm] = ch.arm_torques_for(cm, data, q, v, ddq, tau_rw)
+    tau[cm.v_rw] = tau_rw
+    a = pin.aba(cm.pin_model, data.pin, q, v, tau)
+    assert np.abs(a[cm.v_arm] - ddq).max() < 1e-9

@@ -57,10 +57,27 @@ def test_grasp_coupling_spring_energy_and_friction_cap():
     cap = p.mu * 2 * 40.0
     assert s.slipping and np.linalg.norm(wG[0:3]) == pytest.approx(cap, rel=1e-9)
     assert s.stored == pytest.approx(0.5 * cap * cap / p.k_lin, rel=1e-9)
-    assert s.dissipated == pytest.approx(0.5 * p.k_lin * (big * big - (cap / p.k_lin) ** 2), rel=1e-9)
+
+
+def test_sliding_grasp_dissipates_cap_times_distance():
+    """Pulling the bar through the closed fingers at 1 cm/s for 5 s: the contact takes in cap x distance (less the
+    spring's ramp-up), stores cap^2 / 2k and dissipates the rest."""
+    p = load_contact()
+    s = ContactState()
+    grip, v, h, n = 40.0, 0.01, 1e-3, 5000
+    contact_step(p, s, _inputs(p, width=0.01, grip=grip, grasped=True), h)
+    for k in range(1, n + 1):
+        contact_step(p, s, _inputs(p, r_E_G=(v * k * h, 0.0, -0.02), width=0.01, grip=grip, grasped=True,
+                                   v_rel=np.array([v, 0.0, 0.0])), h)
+    cap = p.mu * 2 * grip
+    assert s.slipping
+    assert s.work_in == pytest.approx(cap * v * n * h - cap * cap / (2 * p.k_lin), rel=0.02)
+    assert s.dissipated == pytest.approx(s.work_in - s.stored, rel=1e-12)
+    assert s.dissipated > 0.9 * cap * v * n * h - cap * cap / p.k_lin
 
 
 def test_damping_dissipation_integrates_power():
+    """A steady relative velocity against the engaged coupling: the damper's power d v^2 goes in (spring aside)."""
     p = load_contact()
     s = ContactState()
     contact_step(p, s, _inputs(p, width=0.01, grip=40.0, grasped=True), 1e-3)

@@ -157,3 +157,21 @@ def test_payload_inertia_matches_pinocchio_with_the_payload_attached(cm, pm):
     R_E = out[1]
     M = with_payload(out[8], out[9], pm.total_mass, out[3], m_P, R_E @ r_E_P, R_E @ I_P @ R_E.T)
     assert np.abs(M - M_ref).max() < 1e-9
+
+
+def test_fixture_prediction_matches_the_target_model():
+    """The controller's torque-free prediction of the fixture agrees with the Target model's RK4 over the horizon."""
+    from models.control.fixture_prediction import predict_fixture
+    from models.rigid_body import quaternion_to_rotation
+    from models.target import initial_state, make_target, propagate_target, target_outputs
+    tm = make_target({"fixture": 3, "w0_T": [0.04, -0.03, 0.02], "v0_H_T": [0.001, 0.0, -0.002]})
+    x = initial_state(tm)
+    y0 = target_outputs(tm, x, 0.0)
+    P, RG, V = predict_fixture(y0["p_H_T"], quaternion_to_rotation(y0["quat_H_T"]), y0["v_T_H"][0:3], y0["w_T"],
+                               quaternion_to_rotation(y0["quat_H_G"]), y0["p_H_G"], tm.I_T, 0.25, 10)
+    for k in range(10):
+        x = propagate_target(tm, x, 0.25 * k, 0.25, 0.0, np.zeros(6))
+        y = target_outputs(tm, x, 0.0)
+        assert np.abs(P[k] - y["p_H_G"]).max() < 1e-5                      # m
+        assert np.abs(RG[k] - quaternion_to_rotation(y["quat_H_G"])).max() < 1e-5
+        assert np.abs(V[k] - y["v_G_H"]).max() < 1e-5

@@ -103,8 +103,9 @@ def test_momentum_and_energy_from_first_contact(tmp_path):
     rc, s, log = _run(tmp_path / "run", [], script)
     assert rc == 0 and s["captured"], log[-2000:]
     sig = _signals(tmp_path / "run")
-    first = int(np.argmax(sig["contact.in_contact"].astype(bool) | sig["contact.engaged"].astype(bool)))
-    assert first > 0
+    first = int(np.argmax(sig["contact.peak_force"] > 0.0))  # a running maximum: no contact slips between samples
+    assert first > 1
+    first -= 1  # the last recorded sample before any contact force: the ledgers start there
     m_T = 1.5
     v_T = _vec(sig, "target.v_T_H", 6)[:, 0:3]
     p_T = _vec(sig, "target.p_H_T", 3)
@@ -117,9 +118,14 @@ def test_momentum_and_energy_from_first_contact(tmp_path):
     assert dP < 1e-9
     assert dL < 1e-6
     E = sig["chaser.kinetic_energy"] + sig["target.kinetic_energy"]
-    balance = (E - sig["chaser.actuator_work"] + sig["contact.energy_stored"] + sig["contact.energy_dissipated"])
-    resid = np.abs(balance[first:] - balance[first]).max()
-    scale = np.abs(sig["contact.energy_dissipated"][-1] - sig["contact.energy_dissipated"][first])
-    print(f"energy: dissipated {scale:.3e} J, balance residual {resid:.3e} J")
-    assert scale > 0
-    assert resid < 0.05 * scale + 1e-6
+    D = sig["contact.energy_port_dissipated"]
+    balance = E - sig["chaser.actuator_work"] + sig["contact.energy_stored"] + D
+    resid = abs(balance[-1] - balance[first])
+    scale = D[-1] - D[first]
+    injected = sig["contact.energy_injected"][-1]
+    print(f"energy: dissipated {scale:.3e} J (own ledger {sig['contact.energy_dissipated'][-1]:.3e} J), balance "
+          f"residual at the end {resid:.3e} J (largest in between {np.abs(balance[first:] - balance[first]).max():.3e}"
+          f" J: wrenches in flight between the FMUs), injected by the loop's delay {injected:.3e} J")
+    own = sig["contact.energy_dissipated"][-1] - sig["contact.energy_dissipated"][first]
+    assert own > 1e-4 and abs(scale + injected - own) < 1e-9 + 1e-6 * own  # the two ledgers differ by `injected`
+    assert resid < 0.01 * own
