@@ -19,6 +19,9 @@ fmus: $(STAMP)
 demo: fmus
 	@echo "== capture: Orbit, Target, Chaser, Controller (two-layer MPC), RG2, Contact in our master"
 	$(BIN)/hils run master/scripts/capture.py --out runs/demo-capture
+	@echo "== digital twin: run report (report.html) and Rerun replay of the capture"
+	$(BIN)/hils twin report runs/demo-capture
+	$(BIN)/hils twin replay runs/demo-capture -o runs/demo-capture/replay.rrd
 	@echo "== capture summary (runs/demo-capture/summary.json)"
 	@$(BIN)/python -c "import json; s = json.load(open('runs/demo-capture/summary.json')); [print(f'  {k}: {s[k]}') for k in ('captured', 'phase_final', 't_capture_s', 'grasp_pos_err_mm', 'grasp_att_err_deg', 'peak_force_N', 'peak_torque_Nm', 'base_att_excursion_deg', 'residual_rate_deg_s', 'mpc_solve_ms_p50', 'mpc_solve_ms_p99', 'sim_time_s', 'wall_time_s', 'rtf')]"
 	@echo "== project FMUs checked in fmpy's validator, our master and libcosim"
@@ -34,6 +37,7 @@ bench: $(STAMP)
 	$(BIN)/hils bench master
 	$(BIN)/python -m bench.physics_bench
 	$(BIN)/python -m bench.capture_bench
+	$(BIN)/python -m bench.twin_bench
 
 clean:
 	rm -rf fmus/dist runs bench/out

@@ -30,6 +30,7 @@ class ControllerParams:
     """Every figure of models/data/controller.json (units and sources there)."""
 
     mpc_horizon: int
+    mpc_max_iter: int
     mpc_dt: float
     control_period: float
     w_pos: float
@@ -111,6 +112,11 @@ def load_controller_params(overrides: Mapping[str, Any] | None = None) -> Contro
             if n < 2 or n > 40:
                 raise InvalidParameter(f.name, f"horizon must be 2..40 steps, got {n}")
             kw[f.name] = n
+        elif f.name == "mpc_max_iter":
+            n = int(np.asarray(x).reshape(-1)[0])
+            if n < 1:
+                raise InvalidParameter(f.name, f"must be >= 1, got {n}")
+            kw[f.name] = n
         elif f.name == "solver":
             kw[f.name] = str(x)
         else:
@@ -188,9 +194,11 @@ class CaptureController:
             pin.rpy.rpyToMatrix(np.asarray(cp.arm_mount_rpy_B, float)) @ np.array([0.0, 0.0, cp.arm_d[0]])
         self.arm = ArmMPC(ArmMPCParams(p.mpc_horizon, p.mpc_dt, p.w_pos, p.w_att, p.w_vel, p.w_acc, p.arm_q_min,
                                        p.arm_q_max, p.arm_dq_max, p.arm_ddq_max, p.arm_tau_max, p.tau_margin,
-                                       react_max=p.react_share * p.rw_tau_max, solver=p.solver))
+                                       react_max=p.react_share * p.rw_tau_max, solver=p.solver,
+                                       max_iter=p.mpc_max_iter))
         self.base = BaseMPC(BaseMPCParams(p.mpc_horizon, p.mpc_dt, p.base_w_att, p.base_w_rate, p.base_w_tau,
-                                          p.rw_tau_max, p.rw_speed_max, p.rw_inertia, p.solver))
+                                          p.rw_tau_max, p.rw_speed_max, p.rw_inertia, p.solver,
+                                          p.mpc_max_iter))
         cpar = load_contact({"grasp_depth": p.grasp_depth})
         self.p_G_E, self.R_G_E = grasp_pose_G_E(cpar)
         self.reset()

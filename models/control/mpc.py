@@ -33,6 +33,7 @@ class ArmMPCParams:
     tau_margin: float       # 1, fraction of tau_max the plan may use
     react_max: float = 0.0  # N m, largest arm reaction torque on the base the plan may cause (the wheels' share)
     solver: str = "qpoases"
+    max_iter: int = 200     # working-set changes per solve
 
 
 @dataclass(frozen=True)
@@ -46,6 +47,7 @@ class BaseMPCParams:
     rw_speed_max: float     # rad/s
     rw_inertia: float       # kg m^2, wheel spin inertia
     solver: str = "qpoases"
+    max_iter: int = 200
 
 
 def _integrator_maps(N: int, dt: float, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -84,7 +86,7 @@ class ArmMPC:
         self.sq2, self.sv2 = self.sq.T @ self.sq, self.sv.T @ self.sv
         self.A = np.zeros((4 * 6 * N - 3 * N, 6 * N))
         self.A[0:6 * N], self.A[6 * N:12 * N] = self.Sq, self.Sv
-        self.qp = DenseQP(6 * N, 3 * 6 * N + 3 * N, p.solver)
+        self.qp = DenseQP(6 * N, 3 * 6 * N + 3 * N, p.solver, p.max_iter)
 
     def solve(self, q0, dq0, p_E0, J_pos, J_rot, J_vel, M_eff, A_L, p_des, phi_des, v_des) -> ArmPlan:
         """p_E0: TCP position (H); J_pos, J_rot, J_vel: 3x6, 3x6 and 6x6 maps of joint motion to TCP position,
@@ -138,7 +140,7 @@ class BaseMPC:
         self.p = p
         N = p.horizon
         self.Sq, self.Sv, self.steps = _integrator_maps(N, p.dt, 3)
-        self.qp = DenseQP(3 * N, 3 * N, p.solver)
+        self.qp = DenseQP(3 * N, 3 * N, p.solver, p.max_iter)
 
     def solve(self, theta0, w_b0, w_rw0, I_c, tau_react) -> BasePlan:
         """theta0: attitude error log(R_ref^T R_H_B) in B; tau_react (N,3): arm reaction on the base from the plan."""

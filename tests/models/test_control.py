@@ -175,3 +175,13 @@ def test_fixture_prediction_matches_the_target_model():
         assert np.abs(P[k] - y["p_H_G"]).max() < 1e-5                      # m
         assert np.abs(RG[k] - quaternion_to_rotation(y["quat_H_G"])).max() < 1e-5
         assert np.abs(V[k] - y["v_G_H"]).max() < 1e-5
+
+
+def test_solver_that_does_not_converge_aborts_safely():
+    """One working-set change allowed: qpOASES gives up, the supervisor aborts with the reason and the status, and
+    the command is the safe hold (zero wheel torque, arm braked)."""
+    p = load_controller_params({"mpc_max_iter": 1})
+    c = CaptureController(p)
+    cmd = c.step(0.0, _measure(p.q_home))
+    assert cmd.phase == ph.ABORT and cmd.abort_reason == ph.MPC_FAILED and cmd.mpc_status == 1
+    assert np.all(cmd.tau_rw == 0.0) and np.all(cmd.tau_arm == 0.0)  # at rest the brake gives zero torque

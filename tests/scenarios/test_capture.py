@@ -84,6 +84,7 @@ def test_capture_grid_case(grid, i):
     ("out_of_reach", ["target.p0_H_T[3]=3.0"], "outside the arm's workspace"),
     ("too_fast", ["target.w0_T[1]=0.3"], "tumble rate above"),
     ("zero_torque", [f"controller.arm_tau_max[{i}]=0" for i in range(1, 7)], "limits cannot be met"),
+    ("mpc_fails", ["controller.mpc_max_iter=1"], "MPC solver failed"),
     ("tight_envelope", ["controller.capture_pos_tol=1e-7", "controller.t_reach_max=3"], "capture envelope not reached"),
 ])
 def test_uncapturable_cases_abort_with_reason(tmp_path, name, sets, reason):
