@@ -1,4 +1,4 @@
-"""Adapters of the lab device FMUs and the lab mapping: map ports to models.devices and models.hybrid; no physics.
+"""Adapters of the lab device FMUs and LabMapping: ports mapped to models.devices and models.hybrid, no physics.
 
 UR5e, UR10 (models.devices.ur_arm), Rail (models.devices.rail), HexE (models.devices.hexe), D415
 (models.devices.d415), ZED (models.devices.zed), SunLamp (models.devices.sunlamp), LabMapping (models.hybrid).

@@ -38,7 +38,7 @@ D415 = Component(
         _param("seed", 1, "noise and dropout seed", "Integer"),
         real("p_L_flange", "input", 3, "m", "L", description="UR5e flange position (UR5e.p_L_flange)"),
         real("quat_L_flange", "input", 4, "1", "L", start=_Q0, description="UR5e flange orientation"),
-        real("p_L_mockup", "input", 3, "m", "L", start=[3.0, 0.82, 0.85],
+        real("p_L_mockup", "input", 3, "m", "L", start=[3.0, 0.4863, 0.9958],
              description="mock-up body position (UR10.p_L_mockup); start: the default lab mapping's mock-up place"),
         real("quat_L_mockup", "input", 4, "1", "L", start=_Q0, description="mock-up body orientation"),
         real("p_C_T_est", "output", 3, "m", "C", description="estimated mock-up position in the camera frame (held)"),

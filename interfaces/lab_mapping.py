@@ -40,9 +40,9 @@ def _pose_out(p: str, q: str, frame: str, what: str) -> tuple[Port, Port]:
             real(q, "output", 4, "1", frame, start=_Q0, description=f"{what}: orientation [x,y,z,w], w >= 0"))
 
 
-# Standalone start inputs: the default target (target_3u.json: fixture +x bar of a target 2 m along-track, axes of H)
-# with the chaser base at the Hill origin and the TCP 0.15 m out from the fixture, aligned for the grasp.
-_START = "assumed: standalone default, the TCP 0.15 m out from the default target's fixture, aligned for the grasp"
+# Standalone start inputs: the capture scenario's initial state (master/scripts/capture.py): chaser base at the Hill
+# origin, arm stowed (chaser.json q0_arm), target 0.45 m ahead and 1.3 m above, axes of H, bottom fixture (id 3).
+_START = "the capture scenario's initial state (chaser.json q0_arm stowed; capture.py target at [0.45, 0, 1.3] m, fixture 3)"
 
 LAB_MAPPING = Component(
     name="LabMapping",
@@ -62,8 +62,10 @@ LAB_MAPPING = Component(
         _param(_DEV["ur5e"]["tcp_offset"], "ur5e_tcp_offset", 1, "UR5e TCP along the flange z"),
         _param(_DEV["ur10"]["grasp_F_T"], "ur10_grasp_F_T", 6, "mock-up body in the UR10 flange [x, y, z, r, p, y]"),
         _s("rpy_L_B", 3, "virtual chaser base orientation in L [roll, pitch, yaw]"),
-        _s("yz_L_B", 2, "virtual chaser base y and z in L"),
-        _s("x_L_G", 1, "the fixture's x in L (the virtual base slides along x_L to keep it there)"),
+        _s("anchor_L", 3, "lab point where w E + (1 - w) G (per lab axis, in lab axes) is kept by moving the virtual "
+                          "base"),
+        _s("anchor_weight", 3, "per lab axis, the TCP's weight w in the anchored point (x 0: the rail takes the "
+                               "along-rail separation)"),
         _s("fixture", 1, "target grasp fixture id (target_3u.json), as the Target FMU's", "Integer"),
         _s("q_ur5e_ref", 6, "UR5e configuration preferred at start (picks the branch)"),
         _s("q_ur10_ref", 6, "UR10 configuration preferred at start (picks the branch)"),
@@ -81,15 +83,16 @@ LAB_MAPPING = Component(
         _s("rail_margin", 1, "commanded carriage distance from the end stops"),
         _s("rail_s0", 1, "start rail position (< 0: chosen by the start search)"),
         _s("start_grid", 1, "grid points of the start search", "Integer"),
-        real("p_B_E", "input", 3, "m", "B", start=[0.22, 2.0, 0.0], description="simulated chaser TCP (Chaser.p_B_E)",
-             source=_START),
-        real("quat_B_E", "input", 4, "1", "B", start=[0.0, -0.7071067811865476, 0.0, 0.7071067811865476],
+        real("p_B_E", "input", 3, "m", "B", start=[0.3950410964370123, -0.10914881612599517, 0.8987372359775432],
+             description="simulated chaser TCP (Chaser.p_B_E)", source=_START),
+        real("quat_B_E", "input", 4, "1", "B",
+             start=[0.0002802453569008037, -0.0002828427049322327, -0.7071067256521747, 0.7071067246180058],
              description="simulated chaser TCP orientation (Chaser.quat_B_E)", source=_START),
         real("p_H_B", "input", 3, "m", "H", description="chaser base position (Chaser.p_H_B)"),
         real("quat_H_B", "input", 4, "1", "H", start=_Q0, description="chaser base attitude (Chaser.quat_H_B)"),
-        real("p_H_G", "input", 3, "m", "H", start=[0.07, 2.0, 0.0], description="target fixture (Target.p_H_G)",
+        real("p_H_G", "input", 3, "m", "H", start=[0.45, 0.0, 1.10975], description="target fixture (Target.p_H_G)",
              source=_START),
-        real("quat_H_G", "input", 4, "1", "H", start=[0.7071067811865476, 0.0, 0.7071067811865476, 0.0],
+        real("quat_H_G", "input", 4, "1", "H", start=[1.0, 0.0, 0.0, 0.0],
              description="target fixture orientation (Target.quat_H_G)", source=_START),
         real("q_ur5e_meas", "input", 6, "rad", description="measured UR5e joints (UR5e.q)"),
         real("q_ur10_meas", "input", 6, "rad", description="measured UR10 joints (UR10.q)"),

@@ -39,7 +39,7 @@ SUNLAMP = Component(
         real("s_H", "input", 3, "1", "H", start=[1.0, 0.0, 0.0], description="unit vector to the Sun (Orbit.s_H)"),
         real("shadow", "input", 1, "1", description="Earth shadow fraction, 0 sun, 1 umbra (Orbit.shadow)"),
         real("quat_H_T", "input", 4, "1", "H", start=_Q0, description="simulated target attitude (Target.quat_H_T)"),
-        real("p_L_mockup", "input", 3, "m", "L", start=[3.0, 0.82, 0.85], description="mock-up position (UR10.p_L_mockup)"),
+        real("p_L_mockup", "input", 3, "m", "L", start=[3.0, 0.4863, 0.9958], description="mock-up position (UR10.p_L_mockup)"),
         real("quat_L_mockup", "input", 4, "1", "L", start=_Q0, description="mock-up orientation (UR10.quat_L_mockup)"),
         real("p_L_lamp", "output", 3, "m", "L", description="where the lamp must stand"),
         real("quat_L_lamp", "output", 4, "1", "L", start=_Q0,

@@ -41,7 +41,7 @@ ZED = Component(
         _param("mount_T_Z", 6, "IMU/camera frame Z in the mock-up body frame [x, y, z, roll, pitch, yaw]"),
         _param("gravity", 1, "gravity along -z_L"),
         _param("seed", 1, "noise seed", "Integer"),
-        real("p_L_mockup", "input", 3, "m", "L", start=[3.0, 0.82, 0.85], description="mock-up position (UR10.p_L_mockup)"),
+        real("p_L_mockup", "input", 3, "m", "L", start=[3.0, 0.4863, 0.9958], description="mock-up position (UR10.p_L_mockup)"),
         real("quat_L_mockup", "input", 4, "1", "L", start=_Q0, description="mock-up orientation (UR10.quat_L_mockup)"),
         real("v_L_mockup", "input", 6, "m/s, rad/s", "L", description="mock-up twist (UR10.v_L_mockup)"),
         real("a_L_mockup", "input", 6, "m/s^2, rad/s^2", "L", description="mock-up acceleration (UR10.a_L_mockup)"),

@@ -1,5 +1,4 @@
-"""Hybrid HIL lab mapping: simulated chaser-TCP and target motion relative to the chaser base -> rail, UR5e and
-UR10 targets; measured joints, rail and Hex-E wrench -> measured relative pose and contact wrenches."""
+"""Hybrid HIL lab mapping: simulated TCP/target poses -> rail and joint targets; measurements -> simulated frames."""
 from __future__ import annotations
 
 import math
@@ -15,11 +14,14 @@ from models.ur_ik import (URKinematics, inverse, nearest_solution, pose, pose_fr
                           translation_z, unwrap_near, ur_fk, ur_frames, ur_ik, ur_kinematics)
 
 # Frames. The simulation gives the chaser TCP E and the target fixture G relative to the chaser base B
-# (T_B_G = T_H_B^-1 T_H_G). The lab holds a virtual chaser base B: orientation R_L_B (rpy_L_B), y and z fixed
-# (yz_L_B), x sliding so that the fixture stays at x_L = x_L_G: p_L_B = (x_L_G - (R_L_B p_B_G)_x, y, z). Then the
-# UR5e TCP must be at T_L_B T_B_E and the mock-up fixture at T_L_B T_B_G, so the lab's relative pose TCP -> G is
-# the simulated E -> G exactly; the rail absorbs the along-rail separation, the UR10 the rest of the target's
-# motion relative to B.
+# (T_B_G = T_H_B^-1 T_H_G). The lab holds a virtual chaser base B with the fixed orientation R_L_B (rpy_L_B) whose
+# position keeps a weighted point of E and G at the lab anchor: per lab axis i,
+#   p_L_B,i = anchor_L,i - w_i (R_L_B p_B_E)_i - (1 - w_i) (R_L_B p_B_G)_i      (w = anchor_weight)
+# so that G_L = anchor + w (R (p_B_G - p_B_E)) and E_L = anchor + (1 - w) (R (p_B_E - p_B_G)). With w_x = 0 the
+# fixture stays at x = anchor_x in front of the UR10 and the rail takes the whole along-rail separation; w_y, w_z
+# share the rest of the relative motion between the arms. The UR5e TCP must be at T_L_B T_B_E and the mock-up
+# fixture at T_L_B T_B_G, so the lab's relative pose TCP -> G is the simulated E -> G exactly, and gravity keeps
+# its direction relative to B (R_L_B is constant).
 # UR10: the flange target T_L_B T_B_G T_T_G^-1 T_F_T^-1 (fixture in the body, grasp transform), analytic IK, the
 # branch nearest the previous command (at start: nearest q_ur10_ref).
 # UR5e + rail (7 DOF for 6): the rail position s is the redundancy. Each call evaluates the cost
@@ -59,8 +61,8 @@ class LabMappingModel:
     T_F10_T: np.ndarray       # mock-up body in the UR10 flange
     T_T_G: np.ndarray         # the fixture in the body
     R_L_B: np.ndarray
-    yz_L_B: np.ndarray
-    x_L_G: float
+    anchor_L: np.ndarray      # m, the lab point the weighted E/G point is kept at
+    anchor_weight: np.ndarray  # 1, per lab axis: weight of E (G gets 1 - w)
     rail_length: float
     rail_v: float             # speed_margin * rail speed limit
     rail_a: float             # speed_margin * rail acceleration limit
@@ -131,6 +133,9 @@ def make_lab_mapping(params: Mapping[str, Any] | None = None) -> LabMappingModel
     grid = int(p["start_grid"])
     if grid < 2:
         raise InvalidParameter("start_grid", f"must be >= 2, got {grid}")
+    weight = real_vector("anchor_weight", p["anchor_weight"], 3)
+    if np.any(weight < 0.0) or np.any(weight > 1.0):
+        raise InvalidParameter("anchor_weight", f"each weight must lie in [0, 1], got {weight.tolist()}")
     tcp = float(p["ur5e_tcp_offset"])
     if not math.isfinite(tcp) or tcp < 0.0:
         raise InvalidParameter("ur5e_tcp_offset", f"must be >= 0, got {tcp}")
@@ -144,7 +149,7 @@ def make_lab_mapping(params: Mapping[str, Any] | None = None) -> LabMappingModel
         T_F10_T=pose_from_xyzrpy(real_vector("ur10_grasp_F_T", p["ur10_grasp_F_T"], 6)),
         T_T_G=pose(quaternion_to_rotation(fx.quat_T_G), fx.p_T_G),
         R_L_B=rpy_to_rotation(real_vector("rpy_L_B", p["rpy_L_B"], 3)),
-        yz_L_B=real_vector("yz_L_B", p["yz_L_B"], 2), x_L_G=float(real_vector("x_L_G", p["x_L_G"], 1)[0]),
+        anchor_L=real_vector("anchor_L", p["anchor_L"], 3), anchor_weight=weight,
         rail_length=L, rail_v=sm * positive("rail_speed_max", p["rail_speed_max"]),
         rail_a=sm * positive("rail_a_max", p["rail_a_max"]), rail_margin=margin, speed_margin=sm,
         w=tuple(weights[:5]), w_ref=weights[5], eps=positive("sing_eps", p["sing_eps"]),
@@ -181,15 +186,16 @@ def _pose_of(p, quat, name: str) -> np.ndarray:
     return pose(quaternion_to_rotation(unit_quaternion(name, quat)), np.asarray(p, float))
 
 
-def virtual_base(model: LabMappingModel, p_B_G: np.ndarray) -> np.ndarray:
-    """T_L_B: the virtual chaser base in the lab for the current fixture position p_B_G."""
-    x = model.x_L_G - float(model.R_L_B[0] @ p_B_G)
-    return pose(model.R_L_B, [x, model.yz_L_B[0], model.yz_L_B[1]])
+def virtual_base(model: LabMappingModel, p_B_E: np.ndarray, p_B_G: np.ndarray) -> np.ndarray:
+    """T_L_B: the virtual chaser base in the lab for the current TCP and fixture positions in B."""
+    w = model.anchor_weight
+    m = w * (model.R_L_B @ p_B_E) + (1.0 - w) * (model.R_L_B @ p_B_G)
+    return pose(model.R_L_B, model.anchor_L - m)
 
 
 def lab_targets(model: LabMappingModel, T_B_E: np.ndarray, T_B_G: np.ndarray) -> tuple[np.ndarray, ...]:
     """(T_L_B, T_L_E, T_L_G, T_L_T, T_L_F5, T_L_F10): virtual base, UR5e TCP, fixture, mock-up body, flanges."""
-    T_L_B = virtual_base(model, T_B_G[:3, 3])
+    T_L_B = virtual_base(model, T_B_E[:3, 3], T_B_G[:3, 3])
     T_L_E = T_L_B @ T_B_E
     T_L_G = T_L_B @ T_B_G
     T_L_T = T_L_G @ inverse(model.T_T_G)
@@ -433,5 +439,6 @@ def lab_to_sim(model: LabMappingModel, state: LabMappingState, q5, q10, s: float
 def relative_pose_error(T_a: np.ndarray, T_b: np.ndarray) -> tuple[float, float]:
     """(position distance m, rotation angle rad) between two poses."""
     dp = float(np.linalg.norm(T_a[:3, 3] - T_b[:3, 3]))
-    c = (np.trace(T_a[:3, :3].T @ T_b[:3, :3]) - 1.0) / 2.0
-    return dp, float(math.acos(min(1.0, max(-1.0, c))))
+    R = T_a[:3, :3].T @ T_b[:3, :3]
+    s = 0.5 * math.sqrt((R[2, 1] - R[1, 2]) ** 2 + (R[0, 2] - R[2, 0]) ** 2 + (R[1, 0] - R[0, 1]) ** 2)
+    return dp, float(math.atan2(s, 0.5 * (R[0, 0] + R[1, 1] + R[2, 2] - 1.0)))  # accurate near 0 and pi too

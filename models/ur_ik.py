@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Mapping, Sequence
+from typing import Any, Sequence
 
 import numpy as np
 
@@ -134,32 +134,52 @@ def ur_fk(kin: URKinematics, q: Sequence[float]) -> np.ndarray:
                      [0.0, 0.0, 0.0, 1.0]])
 
 
+def _cross(a, b) -> tuple[float, float, float]:
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
+def flange_kinematics(kin: URKinematics, q: Sequence[float], dq: Sequence[float],
+                      ddq: Sequence[float]) -> tuple[tuple, tuple, tuple, tuple, tuple]:
+    """(frames, v, a, w, dw): the DH frames (ur_frames) and the flange origin's velocity and acceleration with the
+    flange's angular velocity and acceleration, in the base frame (fixed base). Forward recursion over the links:
+    w_i = w_{i-1} + dq_i z_{i-1}, dw_i = dw_{i-1} + ddq_i z_{i-1} + dq_i w_{i-1} x z_{i-1},
+    v_{o_i} = v_{o_{i-1}} + w_i x r, a_{o_i} = a_{o_{i-1}} + dw_i x r + w_i x (w_i x r), r = o_i - o_{i-1}."""
+    frames = ur_frames(kin, q)
+    o, _, zs = frames
+    w = dw = v = a = (0.0, 0.0, 0.0)
+    for i in range(6):
+        z = zs[i]
+        wz = _cross(w, z)
+        dw = (dw[0] + ddq[i] * z[0] + dq[i] * wz[0], dw[1] + ddq[i] * z[1] + dq[i] * wz[1],
+              dw[2] + ddq[i] * z[2] + dq[i] * wz[2])
+        w = (w[0] + dq[i] * z[0], w[1] + dq[i] * z[1], w[2] + dq[i] * z[2])
+        r = (o[i + 1][0] - o[i][0], o[i + 1][1] - o[i][1], o[i + 1][2] - o[i][2])
+        wr = _cross(w, r)
+        v = (v[0] + wr[0], v[1] + wr[1], v[2] + wr[2])
+        c1, c2 = _cross(dw, r), _cross(w, wr)
+        a = (a[0] + c1[0] + c2[0], a[1] + c1[1] + c2[1], a[2] + c1[2] + c2[2])
+    return frames, v, a, w, dw
+
+
+def rigid_point(v, a, w, dw, r) -> tuple[tuple, tuple]:
+    """Velocity and acceleration of the point r away from a point with (v, a) on a body turning at (w, dw)."""
+    wr = _cross(w, r)
+    c1, c2 = _cross(dw, r), _cross(w, wr)
+    return ((v[0] + wr[0], v[1] + wr[1], v[2] + wr[2]),
+            (a[0] + c1[0] + c2[0], a[1] + c1[1] + c2[1], a[2] + c1[2] + c2[2]))
+
+
 def point_kinematics(kin: URKinematics, q: Sequence[float], dq: Sequence[float], ddq: Sequence[float],
                      p_F: Sequence[float] = (0.0, 0.0, 0.0)) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray,
                                                                     np.ndarray]:
     """Position, velocity, acceleration of a point fixed on the flange (p_F in flange axes), with the flange's
-    angular velocity and acceleration, all in the base frame (fixed base). Forward recursion over the links:
-    w_i = w_{i-1} + dq_i z_{i-1}, dw_i = dw_{i-1} + ddq_i z_{i-1} + dq_i w_{i-1} x z_{i-1},
-    v_{o_i} = v_{o_{i-1}} + w_i x r, a_{o_i} = a_{o_{i-1}} + dw_i x r + w_i x (w_i x r), r = o_i - o_{i-1}."""
-    o, xs, zs = ur_frames(kin, q)
-    o = np.array(o)
-    zs = np.array(zs)
-    w = np.zeros(3)
-    dw = np.zeros(3)
-    v = np.zeros(3)
-    a = np.zeros(3)
-    for i in range(6):
-        z = zs[i]
-        dw = dw + ddq[i] * z + dq[i] * np.cross(w, z)
-        w = w + dq[i] * z
-        r = o[i + 1] - o[i]
-        v = v + np.cross(w, r)
-        a = a + np.cross(dw, r) + np.cross(w, np.cross(w, r))
-    x6, z6 = np.array(xs[6]), zs[6]
-    R = np.column_stack((x6, np.cross(z6, x6), z6))
-    r = R @ np.asarray(p_F, float)
-    p = o[6] + r
-    return p, v + np.cross(w, r), a + np.cross(dw, r) + np.cross(w, np.cross(w, r)), w, dw
+    angular velocity and acceleration, all in the base frame (fixed base); see flange_kinematics."""
+    (o, xs, zs), v, a, w, dw = flange_kinematics(kin, q, dq, ddq)
+    x6, z6 = xs[6], zs[6]
+    y6 = _cross(z6, x6)
+    r = tuple(x6[k] * p_F[0] + y6[k] * p_F[1] + z6[k] * p_F[2] for k in range(3))
+    vp, ap = rigid_point(v, a, w, dw, r)
+    return (np.array([o[6][k] + r[k] for k in range(3)]), np.array(vp), np.array(ap), np.array(w), np.array(dw))
 
 
 # ---------------------------------------------------------------------------------------------------- inverse
@@ -199,6 +219,7 @@ def ur_ik(kin: URKinematics, T: Any, q6_singular: float = 0.0) -> list[tuple[flo
     for i1, sgn1 in ((0, 1.0), (1, -1.0)):
         t1 = phi + 0.5 * math.pi + sgn1 * g
         c1, s1 = math.cos(t1), math.sin(t1)
+        w1 = _wrap(t1)
         h5 = _acos((px * s1 - py * c1 - d4) / d6)
         if h5 is None:
             continue
@@ -226,12 +247,15 @@ def ur_ik(kin: URKinematics, T: Any, q6_singular: float = 0.0) -> list[tuple[flo
                 t3 = sgn3 * h3
                 t2 = math.atan2(Y, X) - math.atan2(a3 * math.sin(t3), a2 + a3 * math.cos(t3))
                 t4 = t234 - t2 - t3
-                out[4 * i1 + 2 * i5 + i3] = (_wrap(t1), _wrap(t2), _wrap(t3), _wrap(t4), _wrap(t5), _wrap(t6))
+                # t3, t5 (acos) and t6 (atan2) lie in [-pi, pi] already
+                out[4 * i1 + 2 * i5 + i3] = (w1, _wrap(t2), t3, _wrap(t4), t5, t6)
     return out
 
 
 def _wrap(x: float) -> float:
     """x wrapped to (-pi, pi]."""
+    if -math.pi < x <= math.pi:
+        return x
     y = math.fmod(x + math.pi, TWO_PI)
     if y <= 0.0:
         y += TWO_PI
@@ -260,17 +284,26 @@ def nearest_solution(solutions: Sequence[tuple[float, ...] | None], q_ref: Seque
     """The branch (unwrapped within the joint range) nearest q_ref in the weighted squared distance, and its index;
     (None, -1) when no branch reaches within the range."""
     best, best_i, best_d = None, -1, math.inf
-    for i, s in enumerate(solutions):
-        if s is None:
+    for i, sol in enumerate(solutions):
+        if sol is None:
             continue
-        u = unwrap_near(s, q_ref, q_min, q_max)
-        if u is None:
-            continue
+        u = []
         dist = 0.0
-        for x, r, w in zip(u, q_ref, weights):
-            dist += w * (x - r) * (x - r)
+        for x, r, lo, hi, w in zip(sol, q_ref, q_min, q_max, weights):
+            y = x + TWO_PI * round((r - x) / TWO_PI)
+            if y > hi:
+                y -= TWO_PI
+            if y < lo:
+                y += TWO_PI
+            if y > hi or y < lo:
+                dist = math.inf
+                break
+            dist += w * (y - r) * (y - r)
+            if dist >= best_d:
+                break
+            u.append(y)
         if dist < best_d:
-            best, best_i, best_d = u, i, dist
+            best, best_i, best_d = tuple(u), i, dist
     return best, best_i
 
 
@@ -324,7 +357,3 @@ def translation_z(dz: float) -> np.ndarray:
     T[2, 3] = dz
     return T
 
-
-def values_of(mapping: Mapping[str, Any], keys: Sequence[str]) -> list:
-    """The 'value' of each key of a parameter set (helper for callers building kinematics from JSON)."""
-    return [mapping[k]["value"] for k in keys]

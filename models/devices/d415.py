@@ -1,5 +1,4 @@
-"""RealSense D415 on the UR5e end effector: the mock-up's pose as estimated, with field of view, range, depth
-noise growing with distance squared, frame rate, latency and dropouts."""
+"""RealSense D415 on the UR5e: mock-up pose estimate with view limits, d^2 depth noise, latency and dropouts."""
 from __future__ import annotations
 
 import math

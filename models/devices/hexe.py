@@ -1,5 +1,4 @@
-"""OnRobot Hex-E 6-axis F/T sensor at the UR5e flange: tool weight and inertia, noise, bias, drift, low-pass,
-saturation with overload, tare and gravity compensation."""
+"""OnRobot Hex-E F/T sensor: tool load, noise, bias, drift, low-pass, 220 N / 10 Nm saturation, compensation."""
 from __future__ import annotations
 
 import math

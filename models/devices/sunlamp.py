@@ -1,5 +1,4 @@
-"""LED Sun lamp: where the lamp must stand and point so that the light on the mock-up comes from the simulated
-Sun direction relative to the target, within the lamp's placement limits; intensity zero in eclipse."""
+"""LED Sun lamp: lamp place, aim and intensity replicating the simulated Sun on the mock-up, within limits."""
 from __future__ import annotations
 
 import math

@@ -11,8 +11,8 @@ from models.devices.servo import (FAULT_LIMIT, FAULT_RANGE, FAULT_SPEED, Streame
                                   advance_streamed_servo, servo_initial_state)
 from models.params import InvalidParameter, load_parameter_set, positive, real_vector, values
 from models.rigid_body import rotation_to_quaternion
-from models.ur_ik import (URKinematics, inverse, pose_from_xyzrpy, point_kinematics, translation_z, ur_fk,
-                          ur_kinematics)
+from models.ur_ik import (URKinematics, flange_kinematics, inverse, pose, pose_from_xyzrpy, rigid_point,
+                          translation_z, ur_fk, ur_kinematics)
 
 # servoJ(q, t, lookahead_time, gain) as modelled here: the controller projects both the target and the joint
 # forward by the lookahead time and drives the difference with the gain,
@@ -132,18 +132,22 @@ def arm_outputs(model: URArmModel, state: StreamedServoState, rail_s: float = 0.
     q, dq, ddq = state.x, state.v, state.acc
     T_B = base_pose(model, rail_s)
     R_LB = T_B[:3, :3]
-    T_F = T_B @ ur_fk(model.kin, q)
+    (o, xs, zs), v, a, w, dw = flange_kinematics(model.kin, q, dq, ddq)
+    x6, z6 = np.array(xs[6]), np.array(zs[6])
+    T_BF = pose(np.column_stack((x6, np.cross(z6, x6), z6)), o[6])
+    T_F = T_B @ T_BF
     out: dict[str, Any] = {"q": np.array(q), "dq": np.array(dq), "ddq": np.array(ddq)}
     base_v = np.array([rail_ds, 0.0, 0.0]) if model.on_rail else np.zeros(3)
     base_a = np.array([rail_dds, 0.0, 0.0]) if model.on_rail else np.zeros(3)
+    w_L, dw_L = R_LB @ np.array(w), R_LB @ np.array(dw)
 
     def frame(prefix: str, T_F_X: np.ndarray) -> None:
         T_L_X = T_F @ T_F_X
-        _, v, a, w, dw = point_kinematics(model.kin, q, dq, ddq, T_F_X[:3, 3])
+        vp, ap = rigid_point(v, a, w, dw, T_BF[:3, :3] @ T_F_X[:3, 3])
         out[f"p_L_{prefix}"] = T_L_X[:3, 3].copy()
         out[f"quat_L_{prefix}"] = rotation_to_quaternion(T_L_X[:3, :3])
-        out[f"v_L_{prefix}"] = np.concatenate((R_LB @ v + base_v, R_LB @ w))
-        out[f"a_L_{prefix}"] = np.concatenate((R_LB @ a + base_a, R_LB @ dw))
+        out[f"v_L_{prefix}"] = np.concatenate((R_LB @ np.array(vp) + base_v, w_L))
+        out[f"a_L_{prefix}"] = np.concatenate((R_LB @ np.array(ap) + base_a, dw_L))
 
     frame("flange", np.eye(4))
     frame("tcp", translation_z(model.tcp_offset))

@@ -1,5 +1,4 @@
-"""ZED camera on the mock-up: its 6-DOF motion from the IMU (gyro, accelerometer: noise, bias, bias walk, range)
-and from visual tracking (pose at the image rate, noise, latency)."""
+"""ZED camera riding on the mock-up: IMU (noise, bias, walk, range) and visual 6-DOF tracking."""
 from __future__ import annotations
 
 import math

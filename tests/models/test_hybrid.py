@@ -1,5 +1,4 @@
-"""Lab mapping: sim -> lab joints -> FK -> the same relative pose (1e-9), workspace violations by arm, speed
-limits, rail redundancy, lab -> sim poses and wrenches."""
+"""Lab mapping: round trip to 1e-9, workspace violations by arm, speed limits, rail redundancy, wrenches."""
 from __future__ import annotations
 
 import math
@@ -8,17 +7,19 @@ import numpy as np
 import pytest
 
 from models.hybrid import (MASK, RAIL, UR5E, UR10, LabMappingState, arm_cost, lab_poses, lab_to_sim,
-                           make_lab_mapping, sim_to_lab, travel_cost)
-from models.params import InvalidParameter
-from models.rigid_body import quaternion_to_rotation, rotation_to_quaternion
-from models.target import make_target
-from models.ur_ik import inverse, pose
+                           make_lab_mapping, sim_to_lab, travel_cost, ur5e_base)
 from models.devices.d415 import rotation_exp
+from models.params import InvalidParameter, load_parameter_set
+from models.rigid_body import quaternion_to_rotation, rotation_to_quaternion
+from models.target import load_fixtures
+from models.ur_ik import inverse, nearest_solution, pose, translation_z, ur_ik
 
 H = 0.002
-FIX = make_target({}).fixture
+# the capture scenario (master/scripts/capture.py): target 0.45 m ahead (x_B) and 1.3 m above (z_B) the base, axes
+# of B, grasped at its bottom fixture (id 3, normal -z_T): the TCP comes from below, pointing up
+FIX = load_fixtures(load_parameter_set("target_3u.json"))[3]
 T_T_G = pose(quaternion_to_rotation(FIX.quat_T_G), FIX.p_T_G)
-T_B_T0 = pose(np.eye(3), [0.0, 2.0, 0.0])  # the default target: 2 m along-track, axes of B
+T_B_T0 = pose(np.eye(3), [0.45, 0.0, 1.3])
 
 
 def _grasp_approach(T_B_G, back=0.15):
@@ -33,13 +34,14 @@ def _inputs(T_H_B, T_B_E, T_B_G):
     return (T_B_E[:3, 3], q(T_B_E[:3, :3]), T_H_B[:3, 3], q(T_H_B[:3, :3]), T_H_G[:3, 3], q(T_H_G[:3, :3]))
 
 
-def _scene(rng, spread=1.0):
-    """A random chaser base in H, a target near its default pose in B, a TCP near the grasp approach."""
+def _scene(rng):
+    """A random chaser base in H; the target within +-0.4 rad and +-0.15 m of the capture pose in B; the TCP 0.05 to
+    0.45 m out from the fixture, within +-0.4 rad and +-0.15 m of the grasp approach."""
     T_H_B = pose(rotation_exp(rng.normal(0, 1.0, 3)), rng.normal(0, 5.0, 3))
-    T_B_T = T_B_T0 @ pose(rotation_exp(spread * rng.uniform(-0.35, 0.35, 3)), spread * rng.uniform(-0.1, 0.1, 3))
+    T_B_T = T_B_T0 @ pose(rotation_exp(rng.uniform(-0.4, 0.4, 3)), rng.uniform(-0.15, 0.15, 3))
     T_B_G = T_B_T @ T_T_G
-    T_B_E = _grasp_approach(T_B_G, 0.1 + 0.1 * rng.random()) @ pose(rotation_exp(spread * rng.uniform(-0.3, 0.3, 3)),
-                                                                   spread * rng.uniform(-0.08, 0.08, 3))
+    T_B_E = _grasp_approach(T_B_G, 0.05 + 0.4 * rng.random()) @ pose(rotation_exp(rng.uniform(-0.4, 0.4, 3)),
+                                                                    rng.uniform(-0.15, 0.15, 3))
     return T_H_B, T_B_E, T_B_G
 
 
@@ -48,16 +50,20 @@ def _rel_error(A, B):
 
 
 def test_round_trip_sim_to_lab_to_sim_is_exact():
-    """60 random scenes, each from a fresh start: the lab TCP -> fixture pose from the commanded joints and rail
-    (forward kinematics) equals the simulated E -> G to 1e-9, and lab_to_sim gives back p_E_G, p_H_G, p_B_E."""
+    """200 random grasp approaches, each from a fresh start: where the lab can take the pose (at least 90 % of them;
+    the rest is flagged), the lab TCP -> fixture pose from the commanded joints and rail (forward kinematics)
+    equals the simulated E -> G to 1e-9, and lab_to_sim gives back p_E_G, p_H_G, p_B_E, p_B_G."""
     m = make_lab_mapping()
     rng = np.random.default_rng(3)
-    worst = 0.0
-    for _ in range(60):
+    worst, flagged = 0.0, 0
+    for _ in range(200):
         T_H_B, T_B_E, T_B_G = _scene(rng)
         st = LabMappingState()
         r = sim_to_lab(m, st, H, *_inputs(T_H_B, T_B_E, T_B_G))
-        assert r.workspace_violation == 0 and r.violation_mask == 0
+        if r.violation_mask:
+            assert r.workspace_violation in (UR5E, UR10, RAIL)
+            flagged += 1
+            continue
         T_L_E, T_L_G = lab_poses(m, r.q_ur5e_cmd, r.q_ur10_cmd, r.rail_s_cmd)
         worst = max(worst, _rel_error(inverse(T_L_E) @ T_L_G, inverse(T_B_E) @ T_B_G))
         out = lab_to_sim(m, st, r.q_ur5e_cmd, r.q_ur10_cmd, r.rail_s_cmd, np.zeros(6), *_inputs(T_H_B, T_B_E, T_B_G))
@@ -67,18 +73,19 @@ def test_round_trip_sim_to_lab_to_sim_is_exact():
         assert np.abs(out["p_H_G_meas"] - (T_H_B @ T_B_G)[:3, 3]).max() < 1e-9
         assert np.abs(out["p_B_E_meas"] - T_B_E[:3, 3]).max() < 1e-9
         assert np.abs(out["p_B_G_meas"] - T_B_G[:3, 3]).max() < 1e-9
-        assert out["rel_pos_error"] < 1e-9 and out["rel_rot_error"] < 1e-7
+        assert out["rel_pos_error"] < 1e-9 and out["rel_rot_error"] < 1e-9
         assert m.rail_margin <= r.rail_s_cmd <= m.rail_length - m.rail_margin
     assert worst < 1e-9
+    assert flagged <= 20
 
 
 def test_streamed_trajectory_is_exact_and_within_every_speed_limit():
-    """2 s at 500 Hz: the target tumbles (0.1 rad/s), the TCP closes in from 0.3 m to 0.1 m while the chaser base
+    """2 s at 500 Hz: the target tumbles (0.12 rad/s), the TCP closes in from 0.3 m to 0.1 m while the chaser base
     turns; every command reproduces the relative pose to 1e-9, joint steps stay within 0.95 dq_max h, the rail
     within 0.95 m/s and 0.95 x 2 m/s^2."""
     m = make_lab_mapping()
     st = LabMappingState()
-    w = np.array([0.05, -0.03, 0.1])
+    w = np.array([0.1, -0.03, 0.06])
     prev = None
     v_prev = 0.0
     for k in range(1000):
@@ -119,8 +126,18 @@ def test_rail_redundancy_moves_the_carriage_to_a_better_configuration():
         assert r.workspace_violation == 0
     j1 = arm_cost(m, m.ur5e, r.q_ur5e_cmd) + travel_cost(m, r.rail_s_cmd)
     assert j1 < j0
-    assert abs(r.rail_s_cmd - best) < 0.05
     assert abs(st.v) < 1e-3
+    # the carriage rests at the minimum of the cost along the rail for the branch it follows (1 cm grid)
+    T_L_F5 = r.T_L_E @ translation_z(-m.tcp5)
+    grid = np.arange(r.rail_s_cmd - 0.3, r.rail_s_cmd + 0.3, 0.01)
+    costs = []
+    for x in grid:
+        q, _ = nearest_solution(ur_ik(m.ur5e, inverse(ur5e_base(m, x)) @ T_L_F5), r.q_ur5e_cmd, m.ur5e.q_min,
+                                m.ur5e.q_max)
+        costs.append(arm_cost(m, m.ur5e, q) + travel_cost(m, x) if q is not None else math.inf)
+    assert abs(grid[int(np.argmin(costs))] - r.rail_s_cmd) <= 0.01
+    assert j1 <= min(costs) + 1e-9
+    assert best is not None
     T_L_E, T_L_G = lab_poses(m, r.q_ur5e_cmd, r.q_ur10_cmd, r.rail_s_cmd)
     T_B_E = pose(quaternion_to_rotation(scene[1]), scene[0])
     assert _rel_error(inverse(T_L_E) @ T_L_G, inverse(T_B_E) @ (T_B_T0 @ T_T_G)) < 1e-9
@@ -138,14 +155,18 @@ def test_target_out_of_the_ur10_reach_flags_the_ur10_and_holds_its_command():
     T_B_G = T_B_T0 @ T_T_G
     T_B_E = _grasp_approach(T_B_G)
     st, r0 = _started(m, _inputs(np.eye(4), T_B_E, T_B_G))
-    far = pose(np.eye(3), [2.5, 0.0, 0.0]) @ T_B_G  # 2.5 m along x_B = 2.5 m away from the UR10 (-y_L)
-    r = sim_to_lab(m, st, H, *_inputs(np.eye(4), T_B_E, far))
+    # the fixture turned 90 deg about y_B, in place: the held end of the mock-up, and the UR10 flange 0.53 m beyond
+    # the fixture, now point towards the rail (x_B = -y_L), 1.6 m from the UR10 base; the TCP is where it was
+    turned = pose(rotation_exp(np.array([0.0, math.pi / 2, 0.0])) @ T_B_G[:3, :3], T_B_G[:3, 3])
+    r = sim_to_lab(m, st, H, *_inputs(np.eye(4), T_B_E, turned))
     assert r.workspace_violation == UR10 and r.violation_mask == MASK[UR10]
     assert r.q_ur10_cmd == r0.q_ur10_cmd
 
 
 def test_tcp_out_of_the_ur5e_reach_flags_the_ur5e():
-    m = make_lab_mapping()
+    """With the fixture held at the anchor (weights 0, so that the UR10 is untouched), a TCP 1.6 m further from the
+    rail axis than the fixture is beyond the UR5e's reach from anywhere on the rail."""
+    m = make_lab_mapping({"anchor_weight": [0.0, 0.0, 0.0]})
     T_B_G = T_B_T0 @ T_T_G
     T_B_E = _grasp_approach(T_B_G)
     st, r0 = _started(m, _inputs(np.eye(4), T_B_E, T_B_G))

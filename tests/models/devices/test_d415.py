@@ -1,5 +1,4 @@
-"""D415: no estimate outside the field of view or the range, depth noise std growing with d^2, frame rate,
-latency, dropouts, reproducible seeded noise."""
+"""D415: no estimate outside the view or range, depth noise std ~ d^2, frame rate, latency, dropouts, seed."""
 from __future__ import annotations
 
 import math
@@ -10,7 +9,6 @@ import pytest
 from models.devices.d415 import advance_d415, d415_outputs, in_view, initial_state, make_d415
 from models.params import InvalidParameter
 from models.rigid_body import rotation_to_quaternion
-from models.ur_ik import pose
 
 H = 0.002
 Q_ID = [0.0, 0.0, 0.0, 1.0]

@@ -1,5 +1,4 @@
-"""Hex-E: saturation exactly at 220 N / 10 Nm with overload, gravity compensation, noise statistics, bias, drift,
-sample rate, reproducible seeded noise."""
+"""Hex-E: saturation exactly at 220 N / 10 Nm with overload, compensation, noise statistics, drift, rate, seed."""
 from __future__ import annotations
 
 import math

@@ -1,5 +1,4 @@
-"""SunLamp: lamp pose for achievable Sun directions (numbers), unachievable ones flagged with the nearest
-admissible direction, intensity zero in eclipse, the direction taken relative to the target."""
+"""SunLamp: lamp pose for achievable directions, unachievable ones flagged, zero intensity in eclipse."""
 from __future__ import annotations
 
 import math
