@@ -67,6 +67,8 @@ LAB_MAPPING = Component(
         _s("anchor_weight", 3, "per lab axis, the TCP's weight w in the anchored point (x 0: the rail takes the "
                                "along-rail separation)"),
         _s("fixture", 1, "target grasp fixture id (target_3u.json), as the Target FMU's", "Integer"),
+        _s("force_deadband", 1, "measured contact forces below this are not passed to the simulation"),
+        _s("torque_deadband", 1, "measured contact torques below this are not passed to the simulation"),
         _s("q_ur5e_ref", 6, "UR5e configuration preferred at start (picks the branch)"),
         _s("q_ur10_ref", 6, "UR10 configuration preferred at start (picks the branch)"),
         _s("w_shoulder", 1, "redundancy cost weight: shoulder singularity"),

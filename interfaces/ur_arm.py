@@ -63,6 +63,8 @@ def ur_arm_component(arm: str) -> Component:
         ports.append(_param(_LAYOUT["ur10_base_L"], "base_L", 6, "UR10 base [x, y, z, roll, pitch, yaw] in L"))
         ports.append(_param(d["grasp_F_T"], "grasp_F_T", 6,
                             "the held mock-up body T in the flange frame [x, y, z, roll, pitch, yaw]"))
+        ports.append(_param(d["fixture_T_G"], "fixture_T_G", 6,
+                            "the mock-up's grasp fixture G in its body frame [x, y, z, roll, pitch, yaw]"))
     ports += [
         real("q_cmd", "input", 6, "rad", start=d["q0"]["value"],
              description="servoJ joint target, streamed (start: q0, so an unconnected arm holds still)"),
@@ -81,6 +83,7 @@ def ur_arm_component(arm: str) -> Component:
     ]
     if not on_rail:
         ports += list(_frame_outputs("mockup", "held mock-up body T"))
+        ports += list(_frame_outputs("fixture", "mock-up grasp fixture G"))
     ports += [
         Port("protective_stop", "output", "Boolean", description="a limit was violated (see fault_code); with "
                                                                    "halt_on_stop latched until unlock"),

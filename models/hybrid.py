@@ -78,6 +78,8 @@ class LabMappingModel:
     grid: int
     q5_ref: tuple[float, ...]
     q10_ref: tuple[float, ...]
+    force_deadband: float = 0.0   # N: measured contact forces below this are not passed to the simulation
+    torque_deadband: float = 0.0  # N m: likewise for the torques
     # derived constants of the UR5e-on-rail inverse: flange p in the UR5e base = R_c^T (p_L - s e_x - p_c)
     Rc_T: np.ndarray = field(default=None)
     dpds: tuple[float, float, float] = field(default=None)
@@ -99,6 +101,13 @@ def default_lab_mapping_parameters() -> dict[str, Any]:
               "ur10_grasp_F_T": dev["ur10"]["grasp_F_T"]["value"]})
     p.update(values(dev["lab_mapping"]))
     return p
+
+
+def _non_negative(name: str, value: Any) -> float:
+    v = float(np.asarray(value, float).reshape(-1)[0])
+    if not math.isfinite(v) or v < 0.0:
+        raise InvalidParameter(name, f"must be >= 0, got {value!r}")
+    return v
 
 
 def make_lab_mapping(params: Mapping[str, Any] | None = None) -> LabMappingModel:
@@ -155,7 +164,9 @@ def make_lab_mapping(params: Mapping[str, Any] | None = None) -> LabMappingModel
         w=tuple(weights[:5]), w_ref=weights[5], eps=positive("sing_eps", p["sing_eps"]),
         tau=positive("redundancy_time", p["redundancy_time"]), fd_step=positive("redundancy_step", p["redundancy_step"]),
         reach=positive("redundancy_reach", p["redundancy_reach"]), rail_s0=s0, grid=grid,
-        q5_ref=tuple(q5r.tolist()), q10_ref=tuple(q10r.tolist()), Rc_T=Rc_T,
+        q5_ref=tuple(q5r.tolist()), q10_ref=tuple(q10r.tolist()),
+        force_deadband=_non_negative("force_deadband", p["force_deadband"]),
+        torque_deadband=_non_negative("torque_deadband", p["torque_deadband"]), Rc_T=Rc_T,
         dpds=tuple((-Rc_T[:, 0]).tolist()))
 
 
@@ -422,8 +433,9 @@ def lab_to_sim(model: LabMappingModel, state: LabMappingState, q5, q10, s: float
     T_H_E = T_H_B @ T_B_E
     T_H_Gm = T_H_E @ T_E_G
     R_H_E = T_H_E[:3, :3]
-    f = R_H_E @ w[:3]
-    tau = R_H_E @ w[3:]
+    # the sensor's noise floor is not a contact: below the deadbands nothing goes to the simulation
+    f = R_H_E @ w[:3] if np.linalg.norm(w[:3]) >= model.force_deadband else np.zeros(3)
+    tau = R_H_E @ w[3:] if np.linalg.norm(w[3:]) >= model.torque_deadband else np.zeros(3)
     r_EG = R_H_E @ T_E_G[:3, 3]
     T_E_G_sim = inverse(T_H_E) @ _pose_of(p_H_G, quat_H_G, "quat_H_G")
     dp, dth = relative_pose_error(T_E_G_sim, T_E_G)

@@ -49,6 +49,7 @@ class URArmModel:
     on_rail: bool
     tcp_offset: float         # m along the flange z
     T_F_T: np.ndarray | None  # UR10: the held mock-up body T in the flange frame
+    T_T_G: np.ndarray | None = None  # UR10: the mock-up's grasp fixture G in its body frame
 
 
 def default_arm_parameters(name: str) -> dict[str, Any]:
@@ -98,11 +99,12 @@ def make_arm(name: str, params: Mapping[str, Any] | None = None) -> URArmModel:
         raise InvalidParameter("tcp_offset", f"must be >= 0, got {tcp}")
     if name == "ur5e":
         base = pose_from_xyzrpy(real_vector("mount_on_carriage", p["mount_on_carriage"], 6))
-        T_F_T = None
+        T_F_T = T_T_G = None
     else:
         base = pose_from_xyzrpy(real_vector("base_L", p["base_L"], 6))
         T_F_T = pose_from_xyzrpy(real_vector("grasp_F_T", p["grasp_F_T"], 6))
-    return URArmModel(name, kin, servo, tuple(q0.tolist()), gain, la, latency, base, name == "ur5e", tcp, T_F_T)
+        T_T_G = pose_from_xyzrpy(real_vector("fixture_T_G", p["fixture_T_G"], 6))
+    return URArmModel(name, kin, servo, tuple(q0.tolist()), gain, la, latency, base, name == "ur5e", tcp, T_F_T, T_T_G)
 
 
 def initial_state(model: URArmModel, t0: float = 0.0) -> StreamedServoState:
@@ -153,6 +155,7 @@ def arm_outputs(model: URArmModel, state: StreamedServoState, rail_s: float = 0.
     frame("tcp", translation_z(model.tcp_offset))
     if model.T_F_T is not None:
         frame("mockup", model.T_F_T)
+        frame("fixture", model.T_F_T @ model.T_T_G)
     stopped = state.stopped if model.servo.halt_on_fault else bool(state.step_fault)
     out["protective_stop"] = bool(stopped)
     out["fault_code"] = int(state.fault if model.servo.halt_on_fault else state.step_fault)

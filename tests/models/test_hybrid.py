@@ -251,3 +251,21 @@ def test_bad_parameters_are_refused(params, name):
     with pytest.raises(InvalidParameter) as e:
         make_lab_mapping(params)
     assert e.value.parameter == name
+
+
+def test_wrench_below_the_sensor_noise_floor_is_not_passed_on():
+    """Forces under force_deadband and torques under torque_deadband give zero; above, they pass unchanged."""
+    m = make_lab_mapping()
+    rng = np.random.default_rng(9)
+    T_H_B, T_B_E, T_B_G = _scene(rng)
+    st = LabMappingState()
+    r = sim_to_lab(m, st, H, *_inputs(T_H_B, T_B_E, T_B_G))
+    args = (r.q_ur5e_cmd, r.q_ur10_cmd, r.rail_s_cmd)
+    small = np.array([0.5 * m.force_deadband, 0.0, 0.0, 0.0, 0.0, 0.5 * m.torque_deadband])
+    out = lab_to_sim(m, st, *args, small, *_inputs(T_H_B, T_B_E, T_B_G))
+    assert not np.any(out["wrench_E_meas"]) and not np.any(out["wrench_T_meas"])
+    big = np.array([2.0 * m.force_deadband, 0.0, 0.0, 0.0, 0.0, 0.5 * m.torque_deadband])
+    out = lab_to_sim(m, st, *args, big, *_inputs(T_H_B, T_B_E, T_B_G))
+    assert np.linalg.norm(out["wrench_E_meas"][:3]) == pytest.approx(2.0 * m.force_deadband, rel=1e-12)
+    assert not np.any(out["wrench_E_meas"][3:])
+    assert m.force_deadband >= 5 * 0.15 and m.torque_deadband >= 5 * 0.002  # 5 sigma of the Hex-E noise
