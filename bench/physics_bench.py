@@ -44,6 +44,87 @@ def bench_chaser(n_steps: int = 2000) -> dict[str, float]:
     return results
 
 
+def _ports(component, causality: str) -> dict[str, np.ndarray]:
+    """Port arrays as the FMU shell hands them to an adapter (start values; Boolean ports as bool arrays)."""
+    return {p.name: np.array(p.starts(), dtype=bool if p.type == "Boolean" else float)
+            for p in component.ports if p.causality == causality}
+
+
+def _contact_inputs(u: dict[str, np.ndarray], r_E_G, grasped: bool, k: int) -> None:
+    """Contact inputs: the fixture G at r_E_G (E axes) from the TCP, bar across the fingers, small relative motion."""
+    from models.rigid_body import quaternion_multiply, quaternion_to_rotation
+
+    s = 1e-5 * np.sin(0.01 * k)
+    q_H_E = np.array([0.1, -0.2, 0.15, 0.96])
+    q_H_E /= np.linalg.norm(q_H_E)
+    R_H_E = quaternion_to_rotation(q_H_E)
+    u["p_H_E"][:] = [0.3, -0.1, 1.1]
+    u["quat_H_E"][:] = q_H_E
+    u["v_E_H"][:] = [0.01, 0.02, -0.01, 0.05, -0.02, 0.1]
+    u["p_H_G"][:] = u["p_H_E"] + R_H_E @ (np.asarray(r_E_G, float) + s)
+    u["quat_H_G"][:] = quaternion_multiply(q_H_E, np.array([1.0, 0.0, 0.0, 0.0]))  # z_G = -z_E: approach posture
+    u["v_G_H"][:] = [0.01, 0.02 + s, -0.01, 0.05, -0.02, 0.1 + s]
+    u["width"][0], u["grip_force"][0], u["grasped"][0] = (0.012, 40.0, True) if grasped else (0.08, 0.0, False)
+
+
+def bench_adapters(n_steps: int = 2000) -> dict[str, float]:
+    """The 1 kHz plant adapters of the capture (Chaser mode 1, Target, Contact, RG2): us per 1 ms step, side by side.
+
+    One process, one loop: each iteration steps every adapter once (1 ms macro step, as the capture's master does),
+    so all of them see the same machine load and caches. Chaser and Contact run with and without a contact wrench
+    (Contact: bar far away, and held in the grasp coupling). No FMI calls: add the master and pythonfmu per FMU.
+    """
+    from fmus.chaser import ChaserAdapter
+    from fmus.contact import ContactAdapter
+    from fmus.rg2 import RG2Adapter
+    from fmus.target import TargetAdapter
+
+    runs = {}
+    for label, wrench in (("Chaser (mode 1, no contact wrench)", False), ("Chaser (mode 1, contact wrench)", True)):
+        a = ChaserAdapter({"mode": 1})
+        u, y = _ports(a.component, "input"), _ports(a.component, "output")
+        u["tau_arm"][:] = [0.5, 0.4, 0.3, 0.02, 0.02, 0.002]
+        u["tau_rw"][:] = [0.05, -0.05, 0.02]
+        if wrench:
+            u["wrench_E"][:] = [0.2, 0.1, -0.3, 0.01, 0.0, 0.02]
+        runs[label] = (a, u, y, None)
+    a = TargetAdapter({"fixture": 3, "p0_H_T": [0.45, 0.0, 1.3], "w0_T": [0.05236, 0.0, 0.0]})
+    u, y = _ports(a.component, "input"), _ports(a.component, "output")
+    u["n_orbit"][0], u["wrench_T"][:] = 0.00113, [0.2, -0.1, 0.05, 0.001, 0.0, -0.002]
+    runs["Target"] = (a, u, y, None)
+    for label, r, grasped in (("Contact (bar far)", (0.0, 0.0, -0.3), False),
+                              ("Contact (grasp coupling)", (0.0, 0.0, -0.02), True)):
+        a = ContactAdapter({})
+        u, y = _ports(a.component, "input"), _ports(a.component, "output")
+        runs[label] = (a, u, y, (lambda u, k, r=r, g=grasped: _contact_inputs(u, r, g, k)))
+    a = RG2Adapter({})
+    u, y = _ports(a.component, "input"), _ports(a.component, "output")
+    u["close"][0], u["object_width"][0] = True, 0.01
+    runs["RG2 (closing on the bar)"] = (a, u, y, None)
+    for a, u, y, feed in runs.values():
+        if feed is not None:
+            feed(u, 0)
+        a.initialize(0.0, u, y)
+    total = dict.fromkeys(runs, 0.0)
+    clock = time.perf_counter
+    h = 1e-3
+    for k in range(n_steps):
+        for label, (a, u, y, feed) in runs.items():
+            if feed is not None:
+                feed(u, k)
+            t0 = clock()
+            a.step(k * h, h, u, y)
+            total[label] += clock() - t0
+    results = {label: s / n_steps * 1e6 for label, s in total.items()}
+    results["plant after the grasp (Chaser, Target, Contact, RG2)"] = sum(
+        results[k] for k in ("Chaser (mode 1, contact wrench)", "Target", "Contact (grasp coupling)",
+                             "RG2 (closing on the bar)"))
+    print(f"Plant adapters side by side ({n_steps} steps of 1 ms, us per step, adapter.step only):")
+    for k, us in results.items():
+        print(f"  {k:52s} {us:8.1f} us")
+    return results
+
+
 def bench_fmus(n_steps: int = 2000) -> dict[str, float]:
     """Each project FMU alone in our master at its own step: us per step, FMI calls and pythonfmu included."""
     from fmus.build import build
@@ -51,7 +132,7 @@ def bench_fmus(n_steps: int = 2000) -> dict[str, float]:
     from master.system import System
 
     out = {}
-    for name, h in (("Chaser", 1e-3), ("Target", 1e-3), ("Orbit", 1.0)):
+    for name, h in (("Chaser", 1e-3), ("Target", 1e-3), ("Contact", 1e-3), ("RG2", 1e-3), ("Orbit", 1.0)):
         s = System(name, start=0.0, stop=n_steps * h, step=h)
         s.add("x", build(name))
         res = Execution(s, "jacobi", []).run()
@@ -68,6 +149,7 @@ def bench_fmus(n_steps: int = 2000) -> dict[str, float]:
 
 
 def main() -> None:
+    bench_adapters()
     bench_chaser()
     bench_fmus()
 

@@ -8,13 +8,14 @@ State: q, v (pinocchio layout), the actuator work and the time.
 """
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
 
 from fmus.adapter import ModelAdapter, ParameterError, Values
 from interfaces.chaser import CHASER
-from models.chaser import create_data, initial_state_from_params, observe, simulate
+from models.chaser import create_data, initial_state_from_params, observe_into, simulate
 from models.chaser_model import build_model, load_params
 from models.params import InvalidParameter
 
@@ -28,9 +29,6 @@ def _value(port, value: Any) -> Any:
         return int(a[0])
     a = a.astype(float)
     return float(a[0]) if port.size == 1 else tuple(a.tolist())
-
-
-_OUTPUTS = tuple(port.name for port in CHASER.outputs if port.name != "actuator_work")
 
 
 class ChaserAdapter(ModelAdapter):
@@ -52,9 +50,7 @@ class ChaserAdapter(ModelAdapter):
         self.work = [0.0]
 
     def _write(self, y: Values) -> None:
-        out = observe(self.model, self.data, self.q, self.v)
-        for name in _OUTPUTS:
-            y[name][:] = getattr(out, name)
+        observe_into(self.model, self.data, self.q, self.v, y)
         y["actuator_work"][0] = self.work[0]
 
     def initialize(self, t0: float, u: Values, y: Values) -> None:
@@ -65,9 +61,9 @@ class ChaserAdapter(ModelAdapter):
 
     def step(self, t: float, h: float, u: Values, y: Values) -> None:
         q, v = simulate(self.model, self.data, self.q, self.v, float(t), float(h), self.mode,
-                        np.asarray(u["tau_arm"], float), np.asarray(u["tau_rw"], float),
-                        np.asarray(u["wrench_base_B"], float), np.asarray(u["wrench_E"], float), work=self.work)
-        if not (np.isfinite(q).all() and np.isfinite(v).all()):
+                        u["tau_arm"], u["tau_rw"], u["wrench_base_B"], u["wrench_E"], work=self.work)
+        # q.q + v.v is finite when every element is (the exact check runs only when it is not: a huge finite state)
+        if not math.isfinite(q @ q + v @ v) and not (np.isfinite(q).all() and np.isfinite(v).all()):
             raise RuntimeError(f"{CHASER.name}: state is not finite at t = {float(t) + float(h):.6f} s "
                                f"(step from t = {float(t):.6f} s)")
         self.q, self.v = q, v

@@ -1,13 +1,15 @@
 """Contact FMU adapter: maps the Contact ports to models.contact; no physics here. State: the ContactState."""
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
 
 from fmus.adapter import ModelAdapter, ParameterError, Values
 from interfaces.contact import CONTACT
-from models.contact import ContactState, PortLedger, contact_step, inputs_from_ports, load_contact, port_work_step
+from models.contact import (ContactState, PortLedger, contact_step_floats, load_contact, port_work_step_floats,
+                            relative_motion_floats)
 from models.params import InvalidParameter
 
 
@@ -26,21 +28,23 @@ class ContactAdapter(ModelAdapter):
         self.history = (None, None)
 
     def _update(self, h: float, u: Values, y: Values) -> None:
-        x = inputs_from_ports(u)
+        x = relative_motion_floats(u)
         # the bodies apply an output of ours one step after we produce it: over the step that just ended the wrench
         # in force is the one computed two calls ago
-        port_work_step(self.ledger, x, self.history[0])
-        wrench_G, wrench_E, width = contact_step(self.p, self.s, x, h)
-        self.history = (self.history[1], wrench_G.copy())
-        y["energy_port_dissipated"][0] = self.ledger.work_in - self.s.stored
-        y["energy_injected"][0] = self.s.work_in - self.ledger.work_in
+        port_work_step_floats(self.ledger, x, self.history[0])
+        wrench_G, wrench_E, width = contact_step_floats(self.p, self.s, x, h)
+        self.history = (self.history[1], wrench_G)
+        s = self.s
+        y["energy_port_dissipated"][0] = self.ledger.work_in - s.stored
+        y["energy_injected"][0] = s.work_in - self.ledger.work_in
         y["wrench_G"][:], y["wrench_E"][:] = wrench_G, wrench_E
         y["object_width"][0] = width
-        y["in_contact"][0] = bool(np.any(wrench_G[0:3]))
-        y["engaged"][0], y["slipping"][0] = self.s.engaged, self.s.slipping
-        y["energy_dissipated"][0], y["energy_stored"][0] = self.s.dissipated, self.s.stored
-        self.peak = (max(self.peak[0], float(np.linalg.norm(wrench_E[0:3]))),
-                     max(self.peak[1], float(np.linalg.norm(wrench_E[3:6]))))
+        y["in_contact"][0] = wrench_G[0] != 0.0 or wrench_G[1] != 0.0 or wrench_G[2] != 0.0
+        y["engaged"][0], y["slipping"][0] = s.engaged, s.slipping
+        y["energy_dissipated"][0], y["energy_stored"][0] = s.dissipated, s.stored
+        fx, fy, fz, tx, ty, tz = wrench_E
+        self.peak = (max(self.peak[0], math.sqrt(fx * fx + fy * fy + fz * fz)),
+                     max(self.peak[1], math.sqrt(tx * tx + ty * ty + tz * tz)))
         y["peak_force"][0], y["peak_torque"][0] = self.peak
 
     def initialize(self, t0: float, u: Values, y: Values) -> None:
@@ -56,7 +60,7 @@ class ContactAdapter(ModelAdapter):
     def get_state(self) -> Any:
         s = self.s
         lg = self.ledger
-        hist = [None if w is None else w.tolist() for w in self.history]
+        hist = [None if w is None else [float(v) for v in w] for w in self.history]
         return {"ledger": [lg.work_in, None if lg.last_p is None else lg.last_p.tolist(),
                            None if lg.last_R is None else lg.last_R.tolist()], "history": hist,
                 "peak": list(self.peak), "engaged": s.engaged, "rest_p": s.rest_p_E_G.tolist(), "rest_R": s.rest_R_E_G.tolist(),
@@ -65,7 +69,7 @@ class ContactAdapter(ModelAdapter):
     def set_state(self, state: Any) -> None:
         w, lp, lr = state["ledger"]
         self.ledger = PortLedger(w, None if lp is None else np.array(lp), None if lr is None else np.array(lr))
-        self.history = tuple(None if h is None else np.array(h) for h in state["history"])
+        self.history = tuple(None if h is None else [float(v) for v in h] for h in state["history"])
         self.peak = tuple(state["peak"])
         self.s = ContactState(engaged=bool(state["engaged"]), rest_p_E_G=np.array(state["rest_p"]),
                               rest_R_E_G=np.array(state["rest_R"]), dissipated=float(state["dissipated"]),

@@ -55,9 +55,24 @@ def make_slave_class(adapter_cls: type[ModelAdapter]) -> type[Fmi2Slave]:
             self._outputs = self._io("output")
             self._out_real = np.concatenate([np.arange(p.size) + int(self._index["Real"][self._vr0[p.name]])
                                              for p in comp.outputs if p.type == "Real"] or [np.zeros(0, np.intp)])
+            # the Real outputs as one view when they are contiguous in the flat array (they are: ports in order),
+            # and zeros to dot them with: 0 * x is 0 for every finite x and NaN for NaN and inf (the quick check)
+            o = self._out_real
+            contiguous = o.size > 0 and np.array_equal(o, np.arange(o[0], o[0] + o.size))
+            self._out_view = self._flat["Real"][o[0]:o[0] + o.size] if contiguous else None
+            self._out_zeros = np.zeros(o.size)
+            # value-reference list -> flat indices (a slice where they are contiguous): the master asks for the same
+            # lists every step, and turning a Python list into an index array is most of a get or set
+            self._vr_cache: dict[str, dict[tuple, Any]] = {t: {} for t in _DTYPE}
             self.default_experiment = DefaultExperiment(start_time=0.0, stop_time=None, step_size=comp.default_step)
             self.adapter: ModelAdapter | None = None
             self.t0 = 0.0
+            # flat slots of the parameters and of the inputs: what an initialization depends on
+            self._slots = {c: {t: np.array([int(self._index[t][self._vr0[p.name]]) + i for p in comp.ports
+                                            if p.causality == c and p.type == t for i in range(p.size)], dtype=np.intp)
+                               for t in _DTYPE} for c in ("parameter", "input")}
+            self._in_init = False
+            self._keys = (None, None)
 
         def _register(self, p: Port, i: int, name: str) -> int:
             arr = self.values[p.name]
@@ -80,23 +95,45 @@ def make_slave_class(adapter_cls: type[ModelAdapter]) -> type[Fmi2Slave]:
             return var.value_reference
 
         # ------------------------------------------------------------------ vectorised get/set (one numpy op per call)
+        def _where(self, kind: str, vrs):
+            """Flat indices of the value references vrs: a cached index array, or a slice for a contiguous run."""
+            key = tuple(vrs)
+            cache = self._vr_cache[kind]
+            where = cache.get(key)
+            if where is None:
+                idx = self._index[kind][list(key)]
+                if idx.size and np.array_equal(idx, np.arange(idx[0], idx[0] + idx.size)):
+                    where = slice(int(idx[0]), int(idx[0]) + idx.size)
+                else:
+                    where = idx
+                if len(cache) >= 64:
+                    cache.clear()
+                cache[key] = where
+            return where
+
         def get_real(self, vrs):
-            return self._flat["Real"][self._index["Real"][vrs]].tolist()
+            if self._in_init:
+                self._initialize(quiet=True)
+            return self._flat["Real"][self._where("Real", vrs)].tolist()
 
         def get_integer(self, vrs):
-            return self._flat["Integer"][self._index["Integer"][vrs]].tolist()
+            if self._in_init:
+                self._initialize(quiet=True)
+            return self._flat["Integer"][self._where("Integer", vrs)].tolist()
 
         def get_boolean(self, vrs):
-            return self._flat["Boolean"][self._index["Boolean"][vrs]].tolist()
+            if self._in_init:
+                self._initialize(quiet=True)
+            return self._flat["Boolean"][self._where("Boolean", vrs)].tolist()
 
         def set_real(self, vrs, values):
-            self._flat["Real"][self._index["Real"][vrs]] = values
+            self._flat["Real"][self._where("Real", vrs)] = values
 
         def set_integer(self, vrs, values):
-            self._flat["Integer"][self._index["Integer"][vrs]] = values
+            self._flat["Integer"][self._where("Integer", vrs)] = values
 
         def set_boolean(self, vrs, values):
-            self._flat["Boolean"][self._index["Boolean"][vrs]] = values
+            self._flat["Boolean"][self._where("Boolean", vrs)] = values
 
         # ------------------------------------------------------------------ FMI calls
         def setup_experiment(self, start_time: float, stop_time, tolerance):
@@ -118,18 +155,51 @@ def make_slave_class(adapter_cls: type[ModelAdapter]) -> type[Fmi2Slave]:
             return {p.name: (self.values[p.name][0] if p.type == "String" else self.values[p.name])
                     for p in comp.ports if p.causality == causality}
 
+        def _key(self, causality: str) -> tuple:
+            k = tuple(self._flat[t][i].tobytes() for t, i in self._slots[causality].items())
+            return k + tuple(self.values[p.name][0] for p in comp.ports
+                             if p.causality == causality and p.type == "String")
+
+        def enter_initialization_mode(self):
+            self._in_init = True
+            self._keys = (None, None)
+
+        def _initialize(self, quiet: bool) -> bool:
+            """Build the adapter (when a parameter changed) and compute the initial outputs (when an input changed).
+
+            In initialization mode a master reads outputs while it is still handing out inputs, and Python FMUs
+            compute their outputs from the model: so every read in that mode initializes on demand with the values
+            set so far, and the outputs a master propagates are real ones, not start values. `quiet` (a read in
+            initialization mode) keeps errors to itself: they are reported once, when initialization mode ends.
+            """
+            pk, ik = self._key("parameter"), self._key("input")
+            if self._keys == (pk, ik) and self.adapter is not None:
+                return True
+            try:
+                if self._keys[0] != pk or self.adapter is None:
+                    self.adapter = adapter_cls(self._params())
+                self.adapter.initialize(self.t0, self._inputs, self._outputs)
+            except ParameterError as e:
+                self._keys = (None, None)
+                self.adapter = None
+                if not quiet:
+                    self._fail(f"{comp.name}: {e}")
+                return False
+            except Exception as e:
+                self._keys = (None, None)
+                self.adapter = None
+                if not quiet:
+                    self._fail(f"{comp.name}: initialization failed: {e}")
+                return False
+            self._keys = (pk, ik)
+            return True
+
         def exit_initialization_mode(self):
             # pythonfmu 0.7 crashes the host when a callback raises (it releases the GIL twice), and it ignores the
             # return value here: log the error instead; the master treats an error logged in initialization as a
             # failed initialization, and every later doStep returns an error.
-            try:
-                self.adapter = adapter_cls(self._params())
-                self.adapter.initialize(self.t0, self._inputs, self._outputs)
-            except ParameterError as e:
-                self._fail(f"{comp.name}: {e}")
-                return
-            except Exception as e:
-                self._fail(f"{comp.name}: initialization failed: {e}")
+            self._in_init = False
+            if not self._initialize(quiet=False):
                 return
             if not self._finite(self.t0):
                 self.adapter = None
@@ -140,8 +210,8 @@ def make_slave_class(adapter_cls: type[ModelAdapter]) -> type[Fmi2Slave]:
             self.log(message, Fmi2Status.error)
 
         def _finite(self, t: float) -> bool:
-            out = self._flat["Real"][self._out_real]
-            if np.isfinite(out).all():
+            out = self._out_view if self._out_view is not None else self._flat["Real"][self._out_real]
+            if out.dot(self._out_zeros) == 0.0:  # every output finite; else find the culprit below
                 return True
             for p in comp.outputs:
                 if p.type == "Real":

@@ -12,7 +12,7 @@ import numpy as np
 from fmus.adapter import ModelAdapter, ParameterError, Values
 from interfaces.target import TARGET
 from models.params import InvalidParameter
-from models.target import initial_state, make_target, propagate_target, target_outputs
+from models.target import initial_state, make_target, propagate_target, target_outputs_into
 
 
 class TargetAdapter(ModelAdapter):
@@ -29,8 +29,7 @@ class TargetAdapter(ModelAdapter):
         self.t = 0.0
 
     def _write(self, u: Values, y: Values) -> None:
-        for name, value in target_outputs(self.model, self.x, float(u["n_orbit"][0])).items():
-            y[name][:] = value
+        target_outputs_into(self.model, self.x, float(u["n_orbit"][0]), y)
 
     def initialize(self, t0: float, u: Values, y: Values) -> None:
         self.t = float(t0)
@@ -38,8 +37,7 @@ class TargetAdapter(ModelAdapter):
         self._write(u, y)
 
     def step(self, t: float, h: float, u: Values, y: Values) -> None:
-        self.x = propagate_target(self.model, self.x, float(t), float(h), float(u["n_orbit"][0]),
-                                  np.asarray(u["wrench_T"], dtype=float))
+        self.x = propagate_target(self.model, self.x, float(t), float(h), float(u["n_orbit"][0]), u["wrench_T"])
         self.t = float(t) + float(h)
         self._write(u, y)
 

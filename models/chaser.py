@@ -1,7 +1,8 @@
 """Chaser dynamics: free functions over (model, data, q, v) for the floating-base space robot (modes 0, 1, 2)."""
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, fields
 from functools import lru_cache
 
 import numpy as np
@@ -127,7 +128,7 @@ def _free_dofs(nv: int, locked: tuple) -> tuple[np.ndarray, tuple]:
 def _dexp_inv(delta: np.ndarray, v: np.ndarray) -> np.ndarray:
     """d(delta)/dt for q = q_n (+) delta moving with velocity v: the base block is Jexp6(delta)^-1 v_base."""
     out = v.copy()
-    out[0:6] = pin.Jlog6(pin.exp6(pin.Motion(delta[0:6]))) @ v[0:6]
+    out[0:6] = pin.Jlog6(pin.exp6(delta[0:6])) @ v[0:6]
     return out
 
 
@@ -135,17 +136,29 @@ def step(cm: ChaserModel, data: ChaserData, q: np.ndarray, v: np.ndarray, h: flo
          wrench_E_H=None, locked: tuple = ()) -> tuple[np.ndarray, np.ndarray]:
     """One RK4 step on the Lie group (Munthe-Kaas: RK4 in the tangent chart at q, q_{n+1} = q_n (+) delta).
 
-    tau and wrench_E_H (in H) are held over the step; fourth order in h, also for the base rotation.
+    tau and wrench_E_H (in H) are held over the step; fourth order in h, also for the base rotation. The wrench enters
+    as the generalized force J_E^T wrench_E_H (J_E the TCP Jacobian in H axes, LOCAL_WORLD_ALIGNED): the same as
+    external_forces at the last arm joint, in one pinocchio call per stage.
     """
-    model = cm.pin_model
+    model, d = cm.pin_model, data.pin
     integ = pin.integrate
+    w = None
+    if wrench_E_H is not None:
+        w = np.asarray(wrench_E_H, float)
+        if not w.any():
+            w = None
 
-    if wrench_E_H is not None and not np.any(wrench_E_H):
-        wrench_E_H = None
+    if w is None and not locked:  # plain ABA, the common case: no per-stage Python beyond the call
+        aba = pin.aba
 
-    def f(qs, vs):
-        fext = None if wrench_E_H is None else external_forces(cm, data, qs, wrench_E_H)
-        return forward_dynamics(cm, data, qs, vs, tau, fext, locked)
+        def f(qs, vs):
+            return aba(model, d, qs, vs, tau)
+    else:
+        jacobian, frame_E = pin.computeFrameJacobian, cm.frame_E
+
+        def f(qs, vs):
+            tau_s = tau if w is None else tau + jacobian(model, d, qs, frame_E, LWA).T @ w
+            return forward_dynamics(cm, data, qs, vs, tau_s, None, locked)
 
     a1 = f(q, v)
     k1 = v
@@ -176,18 +189,51 @@ def simulate(cm: ChaserModel, data: ChaserData, q: np.ndarray, v: np.ndarray, t:
     applied generalized force times the velocity, trapezoidal per internal step) is added to work[0].
     """
     dt = cm.params.dt_internal if dt is None else dt
-    n = max(1, int(np.ceil(duration / dt - 1e-9)))
+    n = max(1, math.ceil(duration / dt - 1e-9))
     h = duration / n
-    locked = locked_dofs(cm, mode, lock_arm)
+    locked = _locked_dofs(cm, mode, lock_arm)
     ev = (lambda u, s: u(s) if callable(u) else u)
     for i in range(n):
         s = t + i * h
-        tau = generalized_forces(cm, v, mode, ev(tau_arm, s), ev(tau_rw, s), ev(wrench_base_B, s))
+        tau = _generalized_forces_floats(cm, v, mode, ev(tau_arm, s), ev(tau_rw, s), ev(wrench_base_B, s))
         q_new, v_new = step(cm, data, q, v, h, tau, ev(wrench_E_H, s), locked)
         if work is not None:
             work[0] += 0.5 * h * float(tau @ (v + v_new))
         q, v = q_new, v_new
     return q, v
+
+
+def _locked_dofs(cm: ChaserModel, mode: int, lock_arm: bool) -> tuple:
+    """locked_dofs, cached: it depends only on the index layout (class constants) and the two flags."""
+    return _locked_by_flags(mode, bool(lock_arm))
+
+
+@lru_cache(maxsize=16)
+def _locked_by_flags(mode: int, lock_arm: bool) -> tuple:
+    return locked_dofs(ChaserModel, mode, lock_arm)
+
+
+def _generalized_forces_floats(cm: ChaserModel, v: np.ndarray, mode: int, tau_arm, tau_rw=None,
+                               wrench_base_B=None) -> np.ndarray:
+    """generalized_forces with the wheel part on plain floats: the same numbers exactly, ~2.5x faster per step."""
+    p = cm.params
+    tau = np.zeros(cm.pin_model.nv)
+    lim = cm.arm_tau_max
+    tau[cm.v_arm] = np.minimum(np.maximum(tau_arm, -lim), lim)
+    if mode != FREE_FLOATING and tau_rw is not None:
+        m, w_max = p.rw_tau_max, p.rw_speed_max
+        t0, t1, t2 = np.asarray(tau_rw, float).tolist()
+        w0, w1, w2 = v[cm.v_rw].tolist()
+        t0 = m if t0 > m else (-m if t0 < -m else t0)  # the clip; NaN stays NaN, as with np.minimum/np.maximum
+        t1 = m if t1 > m else (-m if t1 < -m else t1)
+        t2 = m if t2 > m else (-m if t2 < -m else t2)
+        i = cm.v_rw.start
+        tau[i] = 0.0 if (abs(w0) >= w_max and t0 * w0 > 0.0) else t0
+        tau[i + 1] = 0.0 if (abs(w1) >= w_max and t1 * w1 > 0.0) else t1
+        tau[i + 2] = 0.0 if (abs(w2) >= w_max and t2 * w2 > 0.0) else t2
+    if mode == FREE_FLYING and wrench_base_B is not None:
+        tau[cm.v_base] = wrench_base_B
+    return tau
 
 
 def center_of_mass(cm: ChaserModel, data: ChaserData, q: np.ndarray) -> np.ndarray:
@@ -254,31 +300,81 @@ class ChaserOutputs:
 
 
 def observe(cm: ChaserModel, data: ChaserData, q: np.ndarray, v: np.ndarray) -> ChaserOutputs:
-    """All outputs at (q, v), from one pinocchio pass (computeAllTerms: kinematics, joint Jacobians, centroidal map
-    and momentum, COM, kinetic energy); the same quantities as momentum() and generalized_jacobian() give."""
+    """All outputs at (q, v), from one set of pinocchio passes (kinematics with velocities, centroidal map and
+    momentum with the COM, joint Jacobians, kinetic energy); the same quantities as momentum() and
+    generalized_jacobian() give."""
+    out = {name: np.empty(size) for name, size in _OUTPUT_SIZES.items()}
+    observe_into(cm, data, q, v, out)
+    return ChaserOutputs(**out)
+
+
+def observe_into(cm: ChaserModel, data: ChaserData, q: np.ndarray, v: np.ndarray, y) -> None:
+    """observe() written in place: y[name] is an array of each ChaserOutputs field's size (an FMU's output ports)."""
     model, d = cm.pin_model, data.pin
-    pin.computeAllTerms(model, d, q, v)
-    oME = pin.updateFramePlacement(model, d, cm.frame_E).copy()
-    vE = pin.getFrameVelocity(model, d, cm.frame_E, LWA)
+    pin.forwardKinematics(model, d, q, v)  # oMi, joint velocities
+    pin.ccrba(model, d, q, v)              # Ag, hg, com[0]
+    pin.computeJointJacobians(model, d)    # from the placements above
+    pin.computeKineticEnergy(model, d)     # from the velocities above
+    oME = pin.updateFramePlacement(model, d, cm.frame_E)
     J = pin.getFrameJacobian(model, d, cm.frame_E, LWA)
     A = d.Ag
     x, info = dgesv(A[:, cm.v_base], A[:, cm.v_arm])[2:]
     if info != 0:
         raise np.linalg.LinAlgError(f"chaser: base block of the centroidal momentum map is singular (info {info})")
     oMB = d.oMi[cm.base_joint]
-    R = oMB.rotation
     BME = oMB.actInv(oME)
-    return ChaserOutputs(
-        p_H_B=q[0:3].copy(), quat_H_B=q[3:7].copy(),
-        v_B_H=np.concatenate([R @ v[0:3], R @ v[3:6]]),
-        q_arm=q[cm.q_arm].copy(), dq_arm=v[cm.v_arm].copy(), w_rw=v[cm.v_rw].copy(),
-        p_H_E=oME.translation.copy(), quat_H_E=_quat(oME.rotation),
-        v_E_H=np.concatenate([vE.linear, vE.angular]),
-        p_B_E=BME.translation.copy(), quat_B_E=_quat(BME.rotation),
-        p_H_com=d.com[0].copy(), h_lin_H=d.hg.linear.copy(), h_ang_H=d.hg.angular.copy(),
-        gjm=(J[:, cm.v_arm] - J[:, cm.v_base] @ x).reshape(-1),
-        kinetic_energy=np.array([d.kinetic_energy]),
-    )
+    y["p_H_B"][:] = q[0:3]
+    y["quat_H_B"][:] = q[3:7]
+    vB = pin.getVelocity(model, d, cm.base_joint, LWA)  # [R v_lin, R v_ang]: velocity of B's origin in H
+    vE = pin.getFrameVelocity(model, d, cm.frame_E, LWA)
+    hg = d.hg
+    y["v_B_H"][:] = vB.vector
+    y["q_arm"][:] = q[cm.q_arm]
+    y["dq_arm"][:] = v[cm.v_arm]
+    y["w_rw"][:] = v[cm.v_rw]
+    y["p_H_E"][:] = oME.translation
+    _write_quat(y["quat_H_E"], oME.rotation)
+    y["v_E_H"][:] = vE.vector
+    y["p_B_E"][:] = BME.translation
+    _write_quat(y["quat_B_E"], BME.rotation)
+    y["p_H_com"][:] = d.com[0]
+    y["h_lin_H"][:] = hg.linear
+    y["h_ang_H"][:] = hg.angular
+    y["gjm"][:] = (J[:, cm.v_arm] - J[:, cm.v_base] @ x).reshape(-1)
+    y["kinetic_energy"][0] = d.kinetic_energy
+
+
+def _write_quat(out: np.ndarray, R: np.ndarray) -> None:
+    """_quat(R) written into out, on plain floats: Eigen's matrix-to-quaternion (as pin.Quaternion(R)), w >= 0."""
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R.tolist()
+    t = r00 + r11 + r22
+    if t > 0.0:
+        t = math.sqrt(t + 1.0)
+        w = 0.5 * t
+        t = 0.5 / t
+        x, y, z = (r21 - r12) * t, (r02 - r20) * t, (r10 - r01) * t
+    elif r00 >= r11 and r00 >= r22:  # else the largest diagonal element, the first of equal ones (as Eigen)
+        t = math.sqrt(r00 - r11 - r22 + 1.0)
+        x = 0.5 * t
+        t = 0.5 / t
+        w, y, z = (r21 - r12) * t, (r10 + r01) * t, (r20 + r02) * t
+    elif r11 >= r22:
+        t = math.sqrt(r11 - r22 - r00 + 1.0)
+        y = 0.5 * t
+        t = 0.5 / t
+        w, z, x = (r02 - r20) * t, (r21 + r12) * t, (r01 + r10) * t
+    else:
+        t = math.sqrt(r22 - r00 - r11 + 1.0)
+        z = 0.5 * t
+        t = 0.5 / t
+        w, x, y = (r10 - r01) * t, (r02 + r20) * t, (r12 + r21) * t
+    out[:] = (x, y, z, w) if w >= 0.0 else (-x, -y, -z, -w)
+
+
+_OUTPUT_SIZES = {"p_H_B": 3, "quat_H_B": 4, "v_B_H": 6, "q_arm": 6, "dq_arm": 6, "w_rw": 3, "p_H_E": 3, "quat_H_E": 4,
+                 "v_E_H": 6, "p_B_E": 3, "quat_B_E": 4, "p_H_com": 3, "h_lin_H": 3, "h_ang_H": 3, "gjm": 36,
+                 "kinetic_energy": 1}
+assert tuple(_OUTPUT_SIZES) == tuple(f.name for f in fields(ChaserOutputs))
 
 
 def arm_torques_for(cm: ChaserModel, data: ChaserData, q: np.ndarray, v: np.ndarray, ddq_arm: np.ndarray,

@@ -7,8 +7,9 @@ two are equal and opposite (same force line), so the contact creates no momentum
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
-from typing import Any, Mapping
+from typing import Any, Mapping, NamedTuple, Sequence
 
 import numpy as np
 import pinocchio as pin
@@ -105,7 +106,13 @@ def object_width(p: ContactParams, r: np.ndarray, R_E_G: np.ndarray, width: floa
 
 def _penalty(p: ContactParams, r, vr, width) -> tuple[np.ndarray, float, float]:
     """Force on the bar (E axes) from the two fingers and the palm; its spring energy and damping power."""
-    f = np.zeros(3)
+    f, energy, power = _penalty_floats(p, r, vr, width)
+    return np.array(f), energy, power
+
+
+def _penalty_floats(p: ContactParams, r, vr, width) -> tuple[list, float, float]:
+    """_penalty with the force as a 3-list of floats (r, vr: any 3-sequences)."""
+    f = [0.0, 0.0, 0.0]
     energy = power = 0.0
     if abs(r[0]) > p.finger_half_width + p.bar_half_length:
         return f, 0.0, 0.0
@@ -205,3 +212,134 @@ def port_work_step(ledger: PortLedger, x: ContactInputs, applied_wrench_G: np.nd
         dth = x.R_H_E @ pin.log3(R_rel @ ledger.last_R.T)
         ledger.work_in += -float(applied_wrench_G[0:3] @ dp + applied_wrench_G[3:6] @ dth)
     ledger.last_p, ledger.last_R = d, R_rel
+
+
+# ------------------------------------------------------------------------------------------------------ float form
+# The FMU's 1 kHz step on plain floats (several times faster than the same equations on 3-vectors): inputs straight
+# from the ports, rotation matrices as row-major 9-tuples. The functions above are the reference form; the tests
+# check that the two agree step by step (penalty, grasp, slip, release).
+
+
+class RelativeMotion(NamedTuple):
+    """inputs_from_ports and relative_motion in float form: the inputs and G relative to E (E axes)."""
+
+    R_H_E: tuple        # 9, row-major
+    d: tuple            # p_H_G - p_H_E, H axes
+    r: tuple            # G in E
+    R_E_G: tuple        # 9, row-major
+    R_E_G_array: np.ndarray  # the same, 3 x 3 (for log3 and the ledgers)
+    vr: tuple           # velocity of G seen from E
+    wr: tuple           # relative angular velocity
+    width: float
+    grip_force: float
+    grasped: bool
+
+
+def _rotation_floats(q: Sequence[float]) -> tuple:
+    """quaternion_to_rotation(q / |q|) as a row-major 9-tuple (NaN for a zero quaternion, as numpy gives)."""
+    x, y, z, w = q
+    n = math.sqrt(x * x + y * y + z * z + w * w)
+    if n == 0.0:
+        x = y = z = w = math.nan
+    else:
+        x, y, z, w = x / n, y / n, z / n, w / n
+    return (1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w),
+            2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w),
+            2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y))
+
+
+def relative_motion_floats(u: Mapping[str, np.ndarray]) -> RelativeMotion:
+    """relative_motion(inputs_from_ports(u)) on plain floats, with the inputs it came from."""
+    R = _rotation_floats(u["quat_H_E"].tolist())
+    G = _rotation_floats(u["quat_H_G"].tolist())
+    ex, ey, ez = u["p_H_E"].tolist()
+    gx, gy, gz = u["p_H_G"].tolist()
+    vex, vey, vez, wex, wey, wez = u["v_E_H"].tolist()
+    vgx, vgy, vgz, wgx, wgy, wgz = u["v_G_H"].tolist()
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = R
+    dx, dy, dz = gx - ex, gy - ey, gz - ez
+    ax, ay, az = (vgx - vex - (wey * dz - wez * dy), vgy - vey - (wez * dx - wex * dz),
+                  vgz - vez - (wex * dy - wey * dx))  # v_G - v_E - w_E x d
+    bx, by, bz = wgx - wex, wgy - wey, wgz - wez
+    g00, g01, g02, g10, g11, g12, g20, g21, g22 = G
+    R_E_G = (r00 * g00 + r10 * g10 + r20 * g20, r00 * g01 + r10 * g11 + r20 * g21, r00 * g02 + r10 * g12 + r20 * g22,
+             r01 * g00 + r11 * g10 + r21 * g20, r01 * g01 + r11 * g11 + r21 * g21, r01 * g02 + r11 * g12 + r21 * g22,
+             r02 * g00 + r12 * g10 + r22 * g20, r02 * g01 + r12 * g11 + r22 * g21, r02 * g02 + r12 * g12 + r22 * g22)
+    return RelativeMotion(
+        R, (dx, dy, dz),
+        (r00 * dx + r10 * dy + r20 * dz, r01 * dx + r11 * dy + r21 * dz, r02 * dx + r12 * dy + r22 * dz),
+        R_E_G, np.array(R_E_G).reshape(3, 3),
+        (r00 * ax + r10 * ay + r20 * az, r01 * ax + r11 * ay + r21 * az, r02 * ax + r12 * ay + r22 * az),
+        (r00 * bx + r10 * by + r20 * bz, r01 * bx + r11 * by + r21 * bz, r02 * bx + r12 * by + r22 * bz),
+        float(u["width"][0]), float(u["grip_force"][0]), bool(u["grasped"][0]))
+
+
+def _rotate(R: Sequence[float], x: Sequence[float]) -> tuple:
+    """R x for a row-major 9-sequence R."""
+    return (R[0] * x[0] + R[1] * x[1] + R[2] * x[2], R[3] * x[0] + R[4] * x[1] + R[5] * x[2],
+            R[6] * x[0] + R[7] * x[1] + R[8] * x[2])
+
+
+def contact_step_floats(p: ContactParams, s: ContactState, x: RelativeMotion, h: float) -> tuple[list, list, float]:
+    """contact_step on plain floats: (wrench_G, wrench_E) as 6-lists and the object width; updates s the same way."""
+    r, vr, wr = x.r, x.vr, x.wr
+    across = abs(x.R_E_G[3]) < 0.5  # object_width: the bar axis (column 0 of R_E_G) crosses the closing direction
+    inside_depth = -p.finger_depth + p.bar_radius <= r[2] <= 0.0
+    along = abs(r[0]) <= p.finger_half_width + p.bar_half_length
+    between = abs(r[1]) < 0.5 * x.width
+    width = 2.0 * p.bar_radius if (inside_depth and across and along and between) else 0.0
+    if x.grasped and not s.engaged and width > 0.0:
+        s.engaged, s.rest_p_E_G, s.rest_R_E_G = True, np.array(r), x.R_E_G_array.copy()
+    if s.engaged and not x.grasped:
+        s.engaged = False
+    if s.engaged:
+        rest_R = s.rest_R_E_G
+        pr = s.rest_p_E_G.tolist()
+        e_p = [r[0] - pr[0], r[1] - pr[1], r[2] - pr[2]]
+        e_R = (rest_R @ pin.log3(rest_R.T @ x.R_E_G_array)).tolist()  # in G-rest axes, then to E axes
+        k_lin, k_rot, d_lin, d_rot = p.k_lin, p.k_rot, p.d_lin, p.d_rot
+        f = [-k_lin * e_p[i] + -d_lin * vr[i] for i in range(3)]
+        t = [-k_rot * e_R[i] + -d_rot * wr[i] for i in range(3)]
+        f_cap = p.mu * 2.0 * x.grip_force
+        t_cap = f_cap * p.friction_radius
+        s.slipping = False
+        nf = math.sqrt(f[0] * f[0] + f[1] * f[1] + f[2] * f[2])
+        nt = math.sqrt(t[0] * t[0] + t[1] * t[1] + t[2] * t[2])
+        if nf > f_cap:  # slide the rest pose until the spring alone is at the cap along the current force
+            s.slipping = True
+            c = f_cap / nf
+            f = [c * f[0], c * f[1], c * f[2]]
+            e_p = [-f[0] / k_lin, -f[1] / k_lin, -f[2] / k_lin]
+            s.rest_p_E_G = np.array([r[0] - e_p[0], r[1] - e_p[1], r[2] - e_p[2]])
+        if nt > t_cap:
+            s.slipping = True
+            c = t_cap / nt
+            t = [c * t[0], c * t[1], c * t[2]]
+            e_R = [-t[0] / k_rot, -t[1] / k_rot, -t[2] / k_rot]
+            s.rest_R_E_G = pin.exp3(-np.array(e_R)) @ x.R_E_G_array
+        s.stored = (0.5 * k_lin * (e_p[0] * e_p[0] + e_p[1] * e_p[1] + e_p[2] * e_p[2])
+                    + 0.5 * k_rot * (e_R[0] * e_R[0] + e_R[1] * e_R[1] + e_R[2] * e_R[2]))
+    else:
+        s.slipping = False
+        f, s.stored, _ = _penalty_floats(p, r, vr, x.width)
+        t = [0.0, 0.0, 0.0]
+    s.work_in += -h * float(f[0] * vr[0] + f[1] * vr[1] + f[2] * vr[2] + (t[0] * wr[0] + t[1] * wr[1] + t[2] * wr[2]))
+    s.dissipated = s.work_in - s.stored
+    F = _rotate(x.R_H_E, f)
+    T = _rotate(x.R_H_E, t)
+    dx, dy, dz = x.d
+    wrench_G = [F[0], F[1], F[2], T[0], T[1], T[2]]
+    wrench_E = [-F[0], -F[1], -F[2],
+                -(T[0] + (dy * F[2] - dz * F[1])), -(T[1] + (dz * F[0] - dx * F[2])), -(T[2] + (dx * F[1] - dy * F[0]))]
+    return wrench_G, wrench_E, width
+
+
+def port_work_step_floats(ledger: PortLedger, x: RelativeMotion, applied_wrench_G: Sequence[float] | None) -> None:
+    """port_work_step on plain floats (the ledger keeps its arrays)."""
+    if ledger.last_p is not None and applied_wrench_G is not None:
+        r, lp = x.r, ledger.last_p.tolist()
+        dp = _rotate(x.R_H_E, (r[0] - lp[0], r[1] - lp[1], r[2] - lp[2]))
+        dth = _rotate(x.R_H_E, pin.log3(x.R_E_G_array @ ledger.last_R.T).tolist())
+        fx, fy, fz, tx, ty, tz = applied_wrench_G
+        ledger.work_in += -float(fx * dp[0] + fy * dp[1] + fz * dp[2] + (tx * dth[0] + ty * dth[1] + tz * dth[2]))
+    ledger.last_p, ledger.last_R = np.array(x.r), x.R_E_G_array

@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Mapping
 
 import numpy as np
@@ -41,6 +41,13 @@ class TargetModel:
     v0_H_T: np.ndarray  # m/s, initial velocity relative to the chaser, in H
     fixture: GraspFixture  # the active grasp fixture
     dt_internal: float  # s, RK4 step
+    # the constants of the float-form equations (p_T_G, quat_T_G, mass, I_T as plain floats), set at construction
+    floats: tuple = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "floats", (tuple(np.asarray(self.fixture.p_T_G, float).tolist()),
+                                            tuple(np.asarray(self.fixture.quat_T_G, float).tolist()),
+                                            float(self.mass), tuple(np.asarray(self.I_T, float).tolist())))
 
 
 def box_principal_inertia(mass: float, dims: np.ndarray) -> np.ndarray:
@@ -153,17 +160,23 @@ def _derivative_floats(x: list, n: float, f: tuple, t_G: tuple, r_TG: tuple, m: 
 
 def rk4_step(model: TargetModel, x: np.ndarray, dt: float, n: float, wrench_G_H: np.ndarray) -> np.ndarray:
     """One classical Runge-Kutta step of target_state_derivative (float form), inputs held, quaternion renormalised."""
-    w = [float(v) for v in wrench_G_H]
-    args = (n, tuple(w[0:3]), tuple(w[3:6]), tuple(float(v) for v in model.fixture.p_T_G), float(model.mass),
-            tuple(float(v) for v in model.I_T))
-    x0 = [float(v) for v in x]
-    k1 = _derivative_floats(x0, *args)
-    k2 = _derivative_floats([a + 0.5 * dt * b for a, b in zip(x0, k1)], *args)
-    k3 = _derivative_floats([a + 0.5 * dt * b for a, b in zip(x0, k2)], *args)
-    k4 = _derivative_floats([a + dt * b for a, b in zip(x0, k3)], *args)
+    w = np.asarray(wrench_G_H, float).reshape(-1).tolist()
+    return np.array(_rk4_floats(model, np.asarray(x, float).reshape(-1).tolist(), dt, n, tuple(w[0:3]), tuple(w[3:6])))
+
+
+def _rk4_floats(model: TargetModel, x0: list, dt: float, n: float, f: tuple, t_G: tuple) -> list:
+    """rk4_step on plain floats: the state as a 13-list, the wrench as (force, torque about G) tuples."""
+    r_TG, _, m, I = model.floats
+    h2 = 0.5 * dt
+    k1 = _derivative_floats(x0, n, f, t_G, r_TG, m, I)
+    k2 = _derivative_floats([a + h2 * b for a, b in zip(x0, k1)], n, f, t_G, r_TG, m, I)
+    k3 = _derivative_floats([a + h2 * b for a, b in zip(x0, k2)], n, f, t_G, r_TG, m, I)
+    k4 = _derivative_floats([a + dt * b for a, b in zip(x0, k3)], n, f, t_G, r_TG, m, I)
     s = dt / 6.0
-    out = np.array([a + s * (b1 + 2.0 * b2 + 2.0 * b3 + b4) for a, b1, b2, b3, b4 in zip(x0, k1, k2, k3, k4)])
-    out[Q] /= np.linalg.norm(out[Q])
+    out = [a + s * (b1 + 2.0 * b2 + 2.0 * b3 + b4) for a, b1, b2, b3, b4 in zip(x0, k1, k2, k3, k4)]
+    qx, qy, qz, qw = out[6:10]
+    norm = math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
+    out[6:10] = (qx / norm, qy / norm, qz / norm, qw / norm) if norm != 0.0 else (math.nan,) * 4  # 0/0: NaN, as numpy
     return out
 
 
@@ -172,13 +185,20 @@ def propagate_target(model: TargetModel, x: np.ndarray, t: float, h: float, n: f
     """The state at t + h: ceil(h/dt_internal) equal RK4 steps, n and wrench held; RuntimeError if not finite."""
     steps = max(1, math.ceil(h / model.dt_internal - 1e-9))
     dt = h / steps
-    x = np.array(x, dtype=float)
+    w = np.asarray(wrench_G_H, float).reshape(-1).tolist()
+    f, t_G = tuple(w[0:3]), tuple(w[3:6])
+    xs = np.asarray(x, float).reshape(-1).tolist()
+    isfinite = math.isfinite
     for k in range(steps):
-        x = rk4_step(model, x, dt, n, wrench_G_H)
-        if not np.all(np.isfinite(x)):
+        xs = _rk4_floats(model, xs, dt, n, f, t_G)
+        if not all(map(isfinite, xs)):
             raise RuntimeError(f"Target: state not finite at t = {t + (k + 1) * dt:.9g} s "
                                f"(n_orbit = {n}, wrench_T = {np.asarray(wrench_G_H).tolist()})")
-    return x
+    return np.array(xs)
+
+
+_OUTPUT_SIZES = {"p_H_T": 3, "quat_H_T": 4, "v_T_H": 6, "w_T": 3, "p_H_G": 3, "quat_H_G": 4, "v_G_H": 6, "h_ang_T_H": 3,
+                 "kinetic_energy": 1}
 
 
 def target_outputs(model: TargetModel, x: np.ndarray, n: float) -> dict[str, np.ndarray]:
@@ -186,8 +206,38 @@ def target_outputs(model: TargetModel, x: np.ndarray, n: float) -> dict[str, np.
 
     Twists v_T_H, v_G_H are [linear, angular] of the frame relative to H, in H; angular = R_H_T w_T - [0, 0, n].
     h_ang_T_H is the inertial angular momentum about the centre of mass, R_H_T I w_T; kinetic_energy uses the
-    velocity relative to H (inertial when n = 0) and the inertial rates.
+    velocity relative to H (inertial when n = 0) and the inertial rates. Float form (target_outputs_into); the
+    array form is _target_outputs_arrays.
     """
+    y = {name: np.empty(size) for name, size in _OUTPUT_SIZES.items()}
+    target_outputs_into(model, x, n, y)
+    return y
+
+
+def target_outputs_into(model: TargetModel, x, n: float, y: Mapping[str, np.ndarray]) -> None:
+    """target_outputs on plain floats, written into y[name] (arrays of the outputs' sizes: an FMU's output ports)."""
+    px, py, pz, vx, vy, vz, qx, qy, qz, qw, wx, wy, wz = np.asarray(x, float).reshape(-1).tolist()
+    (gx, gy, gz), (ax, ay, az, aw), m, (Ix, Iy, Iz) = model.floats
+    r00, r01, r02 = 1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy - qz * qw), 2 * (qx * qz + qy * qw)
+    r10, r11, r12 = 2 * (qx * qy + qz * qw), 1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz - qx * qw)
+    r20, r21, r22 = 2 * (qx * qz - qy * qw), 2 * (qy * qz + qx * qw), 1 - 2 * (qx * qx + qy * qy)
+    ux, uy, uz = r00 * wx + r01 * wy + r02 * wz, r10 * wx + r11 * wy + r12 * wz, r20 * wx + r21 * wy + r22 * wz - n
+    rx, ry, rz = r00 * gx + r01 * gy + r02 * gz, r10 * gx + r11 * gy + r12 * gz, r20 * gx + r21 * gy + r22 * gz
+    hx, hy, hz = Ix * wx, Iy * wy, Iz * wz
+    y["p_H_T"][:] = px, py, pz
+    y["quat_H_T"][:] = qx, qy, qz, qw
+    y["v_T_H"][:] = vx, vy, vz, ux, uy, uz
+    y["w_T"][:] = wx, wy, wz
+    y["p_H_G"][:] = px + rx, py + ry, pz + rz
+    y["quat_H_G"][:] = (qw * ax + qx * aw + qy * az - qz * ay, qw * ay + qy * aw + qz * ax - qx * az,
+                        qw * az + qz * aw + qx * ay - qy * ax, qw * aw - qx * ax - qy * ay - qz * az)
+    y["v_G_H"][:] = vx + (uy * rz - uz * ry), vy + (uz * rx - ux * rz), vz + (ux * ry - uy * rx), ux, uy, uz
+    y["h_ang_T_H"][:] = r00 * hx + r01 * hy + r02 * hz, r10 * hx + r11 * hy + r12 * hz, r20 * hx + r21 * hy + r22 * hz
+    y["kinetic_energy"][0] = 0.5 * m * (vx * vx + vy * vy + vz * vz) + 0.5 * (wx * hx + wy * hy + wz * hz)
+
+
+def _target_outputs_arrays(model: TargetModel, x: np.ndarray, n: float) -> dict[str, np.ndarray]:
+    """target_outputs in array form, the reference for the float form (tests check they agree to round-off)."""
     q, w = x[Q], x[W]
     R_H_T = quaternion_to_rotation(q)
     w_rel_H = R_H_T @ w - np.array([0.0, 0.0, n])

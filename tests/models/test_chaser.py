@@ -283,3 +283,62 @@ def test_arm_torques_for_gives_the_asked_accelerations(cm):
     tau[cm.v_rw] = tau_rw
     a = pin.aba(cm.pin_model, data.pin, q, v, tau)
     assert np.abs(a[cm.v_arm] - ddq).max() < 1e-9
+
+
+def test_float_generalized_forces_equal_the_array_form(cm):
+    """The step loop's generalized forces (wheel limits on plain floats) are generalized_forces exactly."""
+    p = cm.params
+    rng = np.random.default_rng(21)
+    for k in range(200):
+        v = rng.normal(size=cm.pin_model.nv) * 10.0
+        v[cm.v_rw] = rng.choice([-1.0, 1.0], 3) * p.rw_speed_max * rng.choice([0.5, 1.0, 1.5], 3)
+        tau_arm = rng.normal(size=6) * 100.0
+        tau_rw = rng.normal(size=3) * 2.0 * p.rw_tau_max
+        wrench = rng.normal(size=6)
+        if k % 10 == 0:
+            tau_arm[k % 6] = tau_rw[k % 3] = np.nan
+        for mode in (0, 1, 2):
+            for args in ((tau_arm, tau_rw, wrench), (tau_arm, None, None), (tau_arm, list(tau_rw), wrench)):
+                ref = ch.generalized_forces(cm, v, mode, *args)
+                np.testing.assert_array_equal(ch._generalized_forces_floats(cm, v, mode, *args), ref)
+
+
+def test_float_quaternion_of_a_rotation_matches_pinocchio():
+    """_write_quat (Eigen's algorithm on plain floats) gives _quat (pin.Quaternion, w >= 0) to round-off, on every
+    branch (trace > 0 and each largest diagonal element)."""
+    rng = np.random.default_rng(4)
+    out = np.empty(4)
+    for k in range(400):
+        R = pin.exp3(rng.normal(size=3) * (0.2, 1.0, 3.0, 3.1)[k % 4])
+        ch._write_quat(out, R)
+        assert np.abs(out - ch._quat(R)).max() < 1e-15
+
+
+def test_observe_matches_the_reference_functions(cm):
+    """observe (several pinocchio passes, written in place) agrees with the one-quantity functions to round-off."""
+    model, data = cm.pin_model, ch.create_data(cm)
+    ref_data = model.createData()
+    rng = np.random.default_rng(9)
+    for _ in range(10):
+        q = pin.randomConfiguration(model, -np.ones(model.nq), np.ones(model.nq))
+        v = rng.normal(size=model.nv)
+        out = ch.observe(cm, data, q, v)
+        h_lin, h_ang = ch.momentum(cm, ch.create_data(cm), q, v)
+        pin.forwardKinematics(model, ref_data, q, v)
+        pin.updateFramePlacements(model, ref_data)
+        R = ref_data.oMi[cm.base_joint].rotation
+        oME = ref_data.oMf[cm.frame_E]
+        BME = ref_data.oMi[cm.base_joint].actInv(oME)
+        vE = pin.getFrameVelocity(model, ref_data, cm.frame_E, ch.LWA)
+        M = pin.crba(model, ref_data, q)
+        ref = {"p_H_B": q[0:3], "quat_H_B": q[3:7], "v_B_H": np.concatenate([R @ v[0:3], R @ v[3:6]]),
+               "q_arm": q[cm.q_arm], "dq_arm": v[cm.v_arm], "w_rw": v[cm.v_rw], "p_H_E": oME.translation,
+               "quat_H_E": ch._quat(oME.rotation), "v_E_H": vE.vector, "p_B_E": BME.translation,
+               "quat_B_E": ch._quat(BME.rotation), "p_H_com": ch.center_of_mass(cm, ch.create_data(cm), q),
+               "h_lin_H": h_lin, "h_ang_H": h_ang,
+               "gjm": ch.generalized_jacobian(cm, ch.create_data(cm), q).reshape(-1),
+               "kinetic_energy": np.array([0.5 * v @ M @ v])}
+        for name, want in ref.items():
+            got = getattr(out, name)
+            assert got.shape == want.shape, name
+            assert np.abs(got - want).max() < 1e-13 * max(1.0, np.abs(want).max()), name

@@ -119,3 +119,62 @@ def test_rg2_closing_time_force_rise_and_limits():
         load_rg2({"force": 50.0})
     with pytest.raises(InvalidParameter, match="width0"):
         load_rg2({"width0": 0.2})
+
+
+def _ports_along_a_capture(k: int) -> dict:
+    """Contact input ports at step k of a made-up capture: the bar comes in off-centre (penalty on a pad and the
+    palm), the gripper grasps, the bar is dragged and twisted through the fingers (force and torque slip), release."""
+    from models.rigid_body import rotation_to_quaternion
+    t = k * 1e-3
+    R_H_E = pin.utils.rotate("z", 0.3 + 0.1 * t) @ pin.utils.rotate("x", 0.2)
+    p_H_E = np.array([0.3, -0.1 + 0.01 * t, 1.1])
+    if k < 400:
+        r = np.array([0.001, 0.012 - 0.00002 * k, -0.1 + 0.0002 * k])
+    else:
+        r = np.array([0.001 + 0.00003 * (k - 400), 0.004, -0.02 + 0.00001 * np.sin(0.01 * k)])
+    R_E_G = (pin.utils.rotate("x", np.pi) @ pin.utils.rotate("y", 0.02 * np.sin(0.005 * k))
+             @ pin.utils.rotate("z", 0.0004 * max(0, k - 700)))
+    return {"p_H_E": p_H_E, "quat_H_E": 1.3 * rotation_to_quaternion(R_H_E),  # not unit: the model normalises
+            "v_E_H": np.array([0.01, 0.02, -0.01, 0.05, -0.02, 0.1]), "p_H_G": p_H_E + R_H_E @ r,
+            "quat_H_G": rotation_to_quaternion(R_H_E @ R_E_G),
+            "v_G_H": np.array([0.012, 0.018, -0.011 + 0.001 * np.sin(t), 0.04, -0.025, 0.12]),
+            "width": np.array([max(0.06 - 0.0001 * k, 0.01)]),
+            "grip_force": np.array([40.0 * min(1.0, max(0, k - 450) / 50.0) if k < 1300 else 0.0]),
+            "grasped": np.array([450 < k < 1300])}
+
+
+def test_float_form_matches_the_reference_step_by_step():
+    """relative_motion_floats, port_work_step_floats and contact_step_floats (the FMU's 1 kHz path) against
+    inputs_from_ports, port_work_step and contact_step over 1500 steps through every regime, to round-off."""
+    from models.contact import (PortLedger, contact_step_floats, inputs_from_ports, port_work_step,
+                                port_work_step_floats, relative_motion_floats)
+    p, h = load_contact(), 1e-3
+    s_ref, s_fast, lg_ref, lg_fast = ContactState(), ContactState(), PortLedger(), PortLedger()
+    hist_ref, hist_fast = [None, None], [None, None]
+    seen = {"penalty": 0, "engaged": 0, "force slip": 0, "torque slip": 0}
+    for k in range(1500):
+        u = _ports_along_a_capture(k)
+        x = inputs_from_ports(u)
+        xf = relative_motion_floats(u)
+        port_work_step(lg_ref, x, hist_ref[0])
+        port_work_step_floats(lg_fast, xf, hist_fast[0])
+        stored_before = (s_ref.rest_p_E_G.copy(), s_ref.rest_R_E_G.copy())
+        wG, wE, width = contact_step(p, s_ref, x, h)
+        fG, fE, fwidth = contact_step_floats(p, s_fast, xf, h)
+        hist_ref, hist_fast = [hist_ref[1], wG], [hist_fast[1], fG]
+        scale = max(1.0, np.abs(wG).max(), np.abs(wE).max())
+        assert np.abs(np.array(fG) - wG).max() < 1e-13 * scale, k
+        assert np.abs(np.array(fE) - wE).max() < 1e-13 * scale, k
+        assert fwidth == width and s_fast.engaged == s_ref.engaged and s_fast.slipping == s_ref.slipping, k
+        for a, b in ((s_fast.stored, s_ref.stored), (s_fast.work_in, s_ref.work_in),
+                     (s_fast.dissipated, s_ref.dissipated), (lg_fast.work_in, lg_ref.work_in)):
+            assert abs(a - b) < 1e-13 * max(1.0, abs(b)), k
+        np.testing.assert_allclose(s_fast.rest_p_E_G, s_ref.rest_p_E_G, rtol=0, atol=1e-15)
+        np.testing.assert_allclose(s_fast.rest_R_E_G, s_ref.rest_R_E_G, rtol=0, atol=1e-15)
+        np.testing.assert_allclose(lg_fast.last_R, lg_ref.last_R, rtol=0, atol=1e-15)
+        seen["penalty"] += bool(np.any(wG[0:3])) and not s_ref.engaged
+        seen["engaged"] += s_ref.engaged
+        seen["force slip"] += s_ref.engaged and not np.array_equal(stored_before[0], s_ref.rest_p_E_G) and k > 460
+        seen["torque slip"] += s_ref.engaged and not np.array_equal(stored_before[1], s_ref.rest_R_E_G) and k > 460
+    assert all(n > 10 for n in seen.values()), seen
+    assert not s_ref.engaged  # released at the end

@@ -213,3 +213,40 @@ def test_float_derivative_matches_the_array_form():
         fast = _derivative_floats(list(x), n, tuple(wrench[:3]), tuple(wrench[3:]), tuple(m.fixture.p_T_G), m.mass,
                                   tuple(m.I_T))
         assert np.abs(np.array(fast) - ref).max() < 1e-14 * max(1.0, np.abs(ref).max())
+
+
+def test_float_outputs_match_the_array_form():
+    """target_outputs (float form, written in place) equals the array form _target_outputs_arrays to round-off."""
+    from models.target import _target_outputs_arrays
+    rng = np.random.default_rng(6)
+    for fixture in (1, 2, 3):
+        m = make_target({"fixture": fixture})
+        for _ in range(10):
+            x = rng.normal(size=13)
+            x[6:10] /= np.linalg.norm(x[6:10])
+            n = 1.1e-3 * rng.uniform()
+            fast, ref = target_outputs(m, x, n), _target_outputs_arrays(m, x, n)
+            assert set(fast) == set(ref)
+            for name in ref:
+                assert fast[name].shape == ref[name].shape, name
+                assert np.abs(fast[name] - ref[name]).max() < 1e-14 * max(1.0, np.abs(ref[name]).max()), name
+
+
+def test_float_rk4_step_matches_the_array_form():
+    """rk4_step (float form) equals classical RK4 over target_state_derivative (array form), quaternion renormalised."""
+    from models.target import rk4_step
+    m = make_target({"w0_T": [0.3, -0.2, 0.8], "fixture": 1})
+    rng = np.random.default_rng(8)
+    x = initial_state(m)
+    for _ in range(20):
+        wrench, n, dt = rng.normal(size=6), 1.1e-3, 1e-3
+        f = (lambda y: target_state_derivative(m, y, n, wrench))
+        k1 = f(x)
+        k2 = f(x + 0.5 * dt * k1)
+        k3 = f(x + 0.5 * dt * k2)
+        k4 = f(x + dt * k3)
+        ref = x + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        ref[Q] /= np.linalg.norm(ref[Q])
+        fast = rk4_step(m, x, dt, n, wrench)
+        assert np.abs(fast - ref).max() < 1e-14 * max(1.0, np.abs(ref).max())
+        x = fast
