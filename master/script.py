@@ -88,11 +88,17 @@ def run_script(path: str | Path, out: str | Path | None = None, sets: list[str] 
                "sim_time_s": result.sim_time_s, "wall_time_s": result.wall_s, "rtf": result.rtf,
                "steps": result.steps_done, "completed": result.error is None,
                "stopped_early": result.stopped_early,
-               "error": None if result.error is None else result.error.message, "algebraic_loops": result.loops}
+               "error": None if result.error is None else result.error.message, "algebraic_loops": result.loops,
+               "parameters": {name: dict(spec.parameters) for name, spec in system.components.items()}}
     if callable(getattr(module, "summarize", None)) and result.steps_done > 0:
         try:
             summary.update(module.summarize(out, result) or {})
         except Exception as e:  # the run's data stays; the summary says what went wrong
             summary["summarize_error"] = f"{type(e).__name__}: {e}"
-    (out / "summary.json").write_text(json.dumps(summary, indent=2, default=float) + "\n")
+    (out / "summary.json").write_text(json.dumps(summary, indent=2, default=_plain) + "\n")
     return result, out
+
+
+def _plain(value):
+    """JSON form of what a summary may hold besides plain types: numpy scalars and arrays."""
+    return value.tolist() if hasattr(value, "tolist") else float(value)

@@ -12,7 +12,7 @@ from twin.kinematics import CONFIG_JOINTS, LabKinematics, build_kinematics
 from twin.lighting import FACES, LIGHTING_RATE_HZ, LabLighting, lab_lighting, space_lighting
 from twin.preview import DEFAULT_MARGIN_M, PreviewResult, preview
 from twin.run import Run, open_run
-from twin.scene import Light, load_scene
+from twin.scene import Light, load_scene, use_run_fixture
 from twin.trajectory import validate
 
 # Where a run records only part of the lab, the rest stands at this configuration (rail_s m, UR5e q, UR10 q in rad).
@@ -237,7 +237,8 @@ def analyse_run(path, scene_path=None, margin: float = DEFAULT_MARGIN_M, kin: La
     """Everything the replay and the report show about one run directory."""
     run = open_run(path)
     if kin is None:
-        kin = build_kinematics(load_scene(scene_path) if scene_path is not None else load_scene())
+        scene = load_scene(scene_path) if scene_path is not None else load_scene()
+        kin = build_kinematics(use_run_fixture(scene, path))
     cm = cm or build_collision_model(kin)
     t = run.time
     if np.any(np.diff(t) <= 0) or not np.all(np.isfinite(t)):

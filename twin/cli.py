@@ -35,7 +35,9 @@ def preview(input_: Path, margin: float, report_dir: Path | None, scene: Path | 
     from twin.preview import preview as _preview, write_report
     from twin.trajectory import read_trajectory
 
-    sc = _scene(scene)
+    from twin.scene import use_run_fixture
+
+    sc = use_run_fixture(_scene(scene), input_)
     traj = read_trajectory(input_, sc.layout.rail_length)
     cm = build_collision_model(build_kinematics(sc))
     result = _preview(cm, traj, margin)

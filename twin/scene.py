@@ -358,3 +358,17 @@ def check_overlaps(scene: Scene) -> None:
             raise HilsError(f"scene objects {a.name!r} and {b.name!r} are inside each other (penetration {-d:.4f} m, "
                             f"tolerance {scene.overlap_tolerance:g} m)", file=scene.file,
                             variable=f"{a.name}, {b.name}", hint="move one of them")
+
+
+def use_run_fixture(scene: Scene, run_dir: Path | str) -> Scene:
+    """Take the grasped fixture from the run's own parameters (summary.json 'parameters' -> target.fixture, written
+    by `hils run`), so the gripper-fixture pair allowed to touch is the one that run grasped."""
+    f = Path(run_dir) / "summary.json"
+    if Path(run_dir).is_dir() and f.exists():
+        try:
+            fid = json.loads(f.read_text()).get("parameters", {}).get("target", {}).get("fixture")
+        except (ValueError, AttributeError):
+            fid = None
+        if fid is not None and int(fid) in scene.geometry["mockup"]["fixtures"]:
+            scene.geometry["mockup"]["grasped_fixture"] = int(fid)
+    return scene

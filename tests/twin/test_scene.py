@@ -68,3 +68,18 @@ def test_ur10_not_on_its_pedestal_is_refused(tmp_path):
     p.write_text(json.dumps(d))
     with pytest.raises(HilsError, match="ur10_base_L"):
         load_scene(layout_path=p)
+
+
+def test_the_grasped_fixture_comes_from_the_run(tmp_path):
+    """A run's summary.json parameters (written by hils run) name the fixture the gripper may touch."""
+    import json
+
+    from twin.scene import load_scene, use_run_fixture
+    sc = load_scene()
+    default = sc.geometry["mockup"]["grasped_fixture"]
+    other = next(f for f in sc.geometry["mockup"]["fixtures"] if f != default)
+    (tmp_path / "summary.json").write_text(json.dumps({"parameters": {"target": {"fixture": other}}}))
+    assert use_run_fixture(sc, tmp_path).geometry["mockup"]["grasped_fixture"] == other
+    sc2 = load_scene()
+    (tmp_path / "summary.json").write_text(json.dumps({"parameters": {}}))
+    assert use_run_fixture(sc2, tmp_path).geometry["mockup"]["grasped_fixture"] == default
