@@ -4,18 +4,14 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from interfaces.ports import Component, Port, real
+from interfaces.ports import Component, Port, entry_param, real
 
 _SET = json.loads((Path(__file__).resolve().parent.parent / "models" / "data" / "devices.json").read_text())["d415"]
 _Q0 = [0.0, 0.0, 0.0, 1.0]
 
 
 def _param(name: str, size: int, description: str, type_: str = "Real") -> Port:
-    e = _SET[name]
-    if type_ == "Real":
-        return real(name, "parameter", size, e["unit"], "", e["value"], description, e["source"], "fixed")
-    return Port(name, "parameter", type_, start=e["value"], description=description, source=e["source"],
-                variability="fixed")
+    return entry_param(_SET[name], name, size, description, type_)
 
 
 D415 = Component(

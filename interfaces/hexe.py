@@ -4,17 +4,13 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from interfaces.ports import Component, Port, real
+from interfaces.ports import Component, Port, entry_param, real
 
 _SET = json.loads((Path(__file__).resolve().parent.parent / "models" / "data" / "devices.json").read_text())["hexe"]
 
 
 def _param(name: str, size: int, description: str, type_: str = "Real", frame: str = "") -> Port:
-    e = _SET[name]
-    if type_ == "Real":
-        return real(name, "parameter", size, e["unit"], frame, e["value"], description, e["source"], "fixed")
-    return Port(name, "parameter", type_, start=e["value"], description=description, source=e["source"],
-                variability="fixed")
+    return entry_param(_SET[name], name, size, description, type_, frame)
 
 
 HEXE = Component(

@@ -4,7 +4,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from interfaces.ports import Component, Port, real
+from interfaces.ports import Component, Port, entry_param, real
 
 _DATA = Path(__file__).resolve().parent.parent / "models" / "data"
 _ARMS = json.loads((_DATA / "lab_arms.json").read_text())
@@ -17,10 +17,7 @@ _ARM_FIELDS = {"d": "DH d", "a": "DH a", "alpha": "DH alpha", "q_min": "joint ra
 
 
 def _param(e: dict, name: str, size: int, description: str, type_: str = "Real") -> Port:
-    if type_ == "Real":
-        return real(name, "parameter", size, e["unit"], "", e["value"], description, e["source"], "fixed")
-    return Port(name, "parameter", type_, start=e["value"], description=description, source=e["source"],
-                variability="fixed")
+    return entry_param(e, name, size, description, type_)
 
 
 def _arm_params() -> list[Port]:

@@ -148,3 +148,12 @@ def param(entries: dict, name: str, description: str = "", frame: str = "", vari
         return Port(name, "parameter", "Integer", 1, "", frame, v, description, variability, e["source"])
     size = len(v) if isinstance(v, list) else 1
     return real(name, "parameter", size, e["unit"], frame, v, description, e["source"], variability)
+
+
+def entry_param(e: dict, name: str, size: int = 1, description: str = "", type_: str = "Real", frame: str = "",
+                variability: str = "fixed") -> Port:
+    """A parameter port from one parameter-set entry {"value", "unit", "source"} (fixed unless told otherwise)."""
+    if type_ == "Real":
+        return real(name, "parameter", size, e["unit"], frame, e["value"], description, e["source"], variability)
+    return Port(name, "parameter", type_, start=e["value"], description=description, source=e["source"],
+                variability=variability)

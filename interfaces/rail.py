@@ -4,7 +4,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from interfaces.ports import Component, Port, real
+from interfaces.ports import Component, Port, entry_param, real
 
 _DATA = Path(__file__).resolve().parent.parent / "models" / "data"
 _LAYOUT = json.loads((_DATA / "lab_layout.json").read_text())
@@ -13,10 +13,7 @@ _SET = json.loads((_DATA / "devices.json").read_text())["rail"]
 
 def _param(e: dict, name: str, description: str, type_: str = "Real") -> Port:
     """A fixed parameter port from a parameter-set entry {"value", "unit", "source"}."""
-    if type_ == "Real":
-        return real(name, "parameter", 1, e["unit"], "", e["value"], description, e["source"], "fixed")
-    return Port(name, "parameter", type_, start=e["value"], description=description, source=e["source"],
-                variability="fixed")
+    return entry_param(e, name, 1, description, type_)
 
 
 RAIL = Component(

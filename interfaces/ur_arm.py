@@ -4,7 +4,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from interfaces.ports import Component, Port, real
+from interfaces.ports import Component, Port, entry_param, real
 
 _DATA = Path(__file__).resolve().parent.parent / "models" / "data"
 _ARMS = json.loads((_DATA / "lab_arms.json").read_text())
@@ -15,10 +15,7 @@ _Q0 = [0.0, 0.0, 0.0, 1.0]
 
 def _param(e: dict, name: str, size: int, description: str, type_: str = "Real", frame: str = "") -> Port:
     """A fixed parameter port from a parameter-set entry {"value", "unit", "source"} (read at initialization)."""
-    if type_ == "Real":
-        return real(name, "parameter", size, e["unit"], frame, e["value"], description, e["source"], "fixed")
-    return Port(name, "parameter", type_, start=e["value"], description=description, source=e["source"],
-                variability="fixed")
+    return entry_param(e, name, size, description, type_, frame)
 
 
 def _frame_outputs(prefix: str, what: str) -> tuple[Port, ...]:
