@@ -17,6 +17,7 @@ ABORT_REASONS = (
     "MPC solver failed (see mpc_status)",
     "contact wrench above the F/T sensor limits",
     "controller limits cannot be met (a zero torque, speed or acceleration limit)",
+    "grasp lost while holding or stowing the target",
 )
 CONTROLLER = Component(
     name="Controller",
@@ -58,7 +59,7 @@ CONTROLLER = Component(
         Port("phase", "output", "Integer", description="0 approach, 1 reach, 2 close, 3 hold, 4 stow, 5 done, 6 abort"),
         Port("abort_reason", "output", "Integer",
              description="0 none, 1 out of reach, 2 tumble too fast, 3 reach timeout, 4 grasp timeout, "
-                         "5 MPC failed, 6 wrench limit, 7 limits infeasible"),
+                         "5 MPC failed, 6 wrench limit, 7 limits infeasible, 8 grasp lost"),
         real("mpc_solve_s", "output", 1, "s", description="solve time of both MPC layers in this call (0: not run)"),
         Port("mpc_status", "output", "Integer",
              description="-1 not run, 0 solved, 1 not converged, 2 infeasible, 3 solver error"),

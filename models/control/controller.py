@@ -289,6 +289,11 @@ class CaptureController:
                     and cmd.rel_speed < p.capture_vel_tol and cmd.rel_rate < p.capture_rate_tol):
                 self._enter(ph.CLOSE, t)
                 self.closed = True
+        elif self.phase in (ph.HOLD, ph.STOW, ph.DONE) and not m.grasp_detected:
+            # the gripper no longer holds the target: stop the arm rather than stow with a payload that is not there
+            self._enter(ph.ABORT, t, ph.GRASP_LOST)
+            self.closed = False
+            return self._safe(cmd, m)
         elif self.phase == ph.CLOSE:
             if m.grasp_detected:
                 self._enter(ph.HOLD, t)

@@ -185,3 +185,18 @@ def test_solver_that_does_not_converge_aborts_safely():
     cmd = c.step(0.0, _measure(p.q_home))
     assert cmd.phase == ph.ABORT and cmd.abort_reason == ph.MPC_FAILED and cmd.mpc_status == 1
     assert np.all(cmd.tau_rw == 0.0) and np.all(cmd.tau_arm == 0.0)  # at rest the brake gives zero torque
+
+
+def test_grasp_lost_while_holding_aborts_with_reason():
+    """In hold (or stow) the gripper's grasp flag dropping ends the capture in abort, reason 'grasp lost'."""
+    p = load_controller_params()
+    c = CaptureController(p)
+    c.step(0.0, _measure(p.q_home))
+    c.phase, c.t_phase, c.closed = ph.HOLD, 0.0, True
+    m = _measure(p.q_home)
+    m.grasp_detected = True
+    assert c.step(0.02, m).phase == ph.HOLD
+    m.grasp_detected = False
+    cmd = c.step(0.04, m)
+    assert cmd.phase == ph.ABORT and cmd.abort_reason == ph.GRASP_LOST and not cmd.gripper_close
+    assert "grasp lost" in ph.ABORT_REASONS[ph.GRASP_LOST]
