@@ -1,6 +1,8 @@
 """The `hils` command: verbs that mirror the Python API (info, simulate, run, fmus, ssp, bench)."""
 from __future__ import annotations
 
+import faulthandler
+import os
 import sys
 import traceback
 from pathlib import Path
@@ -169,5 +171,27 @@ def main() -> None:
         sys.exit(2)
 
 
+def entry() -> None:
+    """The `hils` command: main(), then leave without tearing the interpreter down.
+
+    By then every FMU is freed and every file written. Native libraries loaded by FMUs (pythonfmu keeps Python
+    objects in C++ statics) can corrupt the heap when Python finalizes under them (seen once: glibc "corrupted
+    double-linked list" after a completed run). The atexit handlers (temporary FMU folders) still run."""
+    import atexit
+    try:
+        faulthandler.enable()  # a crash inside an FMU's native code still names the Python frames
+    except (AttributeError, ValueError, OSError):
+        pass
+    try:
+        main()
+        code = 0
+    except SystemExit as e:
+        code = e.code if isinstance(e.code, int) else (0 if e.code is None else 1)
+    atexit._run_exitfuncs()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
+
+
 if __name__ == "__main__":
-    main()
+    entry()
