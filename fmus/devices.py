@@ -243,20 +243,16 @@ class LabMappingAdapter(ModelAdapter):
         _write(y, m)
 
     def initialize(self, t0: float, u: Values, y: Values) -> None:
-        # Python FMUs compute their initial outputs only when they leave initialization, so the inputs seen here
-        # may still be start values: map them with a scratch state and search the real start at the first step
+        # the shell re-initializes whenever an input changes in initialization mode, so the start search that
+        # counts is the one on the real initial poses
         self.state = LabMappingState()
         self._map(self.component.default_step, u, y)
-        self.started = False
 
     def step(self, t: float, h: float, u: Values, y: Values) -> None:
-        if not self.started:
-            self.state, self.started = LabMappingState(), True
         self._map(float(h), u, y)
 
     def get_state(self) -> Any:
-        return {"state": self.state.to_json(), "started": self.started}
+        return self.state.to_json()
 
     def set_state(self, state: Any) -> None:
-        self.state = LabMappingState.from_json(state["state"])
-        self.started = bool(state["started"])
+        self.state = LabMappingState.from_json(state)
