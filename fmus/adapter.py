@@ -6,18 +6,16 @@ from typing import Any, ClassVar
 import numpy as np
 
 from interfaces.ports import Component
+from models.params import InvalidParameter
 
 Values = dict[str, np.ndarray]
 """Port name -> value. Real/Integer/Boolean ports are 1-D numpy arrays of the port's size (a scalar port
 has shape (1,)); String ports are plain str. Outputs are written in place: `y["p_H_B"][:] = ...`."""
 
 
-class ParameterError(ValueError):
-    """A parameter value the model refuses; the FMU reports it at initialization, naming the parameter."""
-
-    def __init__(self, parameter: str, message: str):
-        super().__init__(f"parameter {parameter}: {message}")
-        self.parameter = parameter
+# A parameter value the model refuses, naming the parameter; the FMU reports it at initialization. It is the models'
+# own InvalidParameter, so an adapter lets a model's refusal through as it is.
+ParameterError = InvalidParameter
 
 
 class ModelAdapter:

@@ -17,7 +17,6 @@ from fmus.adapter import ModelAdapter, ParameterError, Values
 from interfaces.chaser import CHASER
 from models.chaser import create_data, initial_state_from_params, observe_into, simulate
 from models.chaser_model import build_model, load_params
-from models.params import InvalidParameter
 
 
 def _value(port, value: Any) -> Any:
@@ -39,8 +38,8 @@ class ChaserAdapter(ModelAdapter):
         overrides = {port.name: _value(port, params[port.name]) for port in CHASER.parameters if port.name in params}
         try:
             self.model = build_model(load_params(**overrides))
-        except InvalidParameter as e:
-            raise ParameterError(e.parameter, e.message) from e
+        except ParameterError:  # a ValueError too: let the model's own message through
+            raise
         except (TypeError, ValueError) as e:
             raise ParameterError("?", str(e)) from e
         self.mode = self.model.params.mode

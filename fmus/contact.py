@@ -6,11 +6,10 @@ from typing import Any
 
 import numpy as np
 
-from fmus.adapter import ModelAdapter, ParameterError, Values
+from fmus.adapter import ModelAdapter, Values
 from interfaces.contact import CONTACT
 from models.contact import (ContactState, PortLedger, contact_step_floats, load_contact, port_work_step_floats,
                             relative_motion_floats)
-from models.params import InvalidParameter
 
 
 class ContactAdapter(ModelAdapter):
@@ -18,10 +17,7 @@ class ContactAdapter(ModelAdapter):
 
     def __init__(self, params: dict[str, Any]):
         super().__init__(params)
-        try:
-            self.p = load_contact({p.name: params[p.name] for p in CONTACT.parameters if p.name in params})
-        except InvalidParameter as e:
-            raise ParameterError(e.parameter, e.message) from e
+        self.p = load_contact({p.name: params[p.name] for p in CONTACT.parameters if p.name in params})
         self.s = ContactState()
         self.peak = (0.0, 0.0)
         self.ledger = PortLedger()

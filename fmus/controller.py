@@ -10,10 +10,9 @@ from typing import Any
 
 import numpy as np
 
-from fmus.adapter import ModelAdapter, ParameterError, Values
+from fmus.adapter import ModelAdapter, Values
 from interfaces.controller import CONTROLLER
 from models.control.controller import CaptureController, Measurements, load_controller_params
-from models.params import InvalidParameter
 
 _MEAS = tuple(f.name for f in fields(Measurements))
 _STATE = ("phase", "reason", "t_phase", "standoff", "t_capture", "closed")
@@ -24,11 +23,8 @@ class ControllerAdapter(ModelAdapter):
 
     def __init__(self, params: dict[str, Any]):
         super().__init__(params)
-        try:
-            self.ctl = CaptureController(load_controller_params(
-                {p.name: params[p.name] for p in CONTROLLER.parameters if p.name in params}))
-        except InvalidParameter as e:
-            raise ParameterError(e.parameter, e.message) from e
+        self.ctl = CaptureController(load_controller_params(
+            {p.name: params[p.name] for p in CONTROLLER.parameters if p.name in params}))
 
     def _measure(self, u: Values) -> Measurements:
         kw = {n: (bool(u[n][0]) if n == "grasp_detected" else u[n]) for n in _MEAS}

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from typing import Any, ClassVar
 
-from fmus.adapter import ModelAdapter, ParameterError, Values
+from fmus.adapter import ModelAdapter, Values
 from interfaces.d415 import D415
 from interfaces.hexe import HEXE
 from interfaces.lab_mapping import LAB_MAPPING
@@ -26,19 +26,11 @@ from models.devices import ur_arm as arm_model
 from models.devices import zed as zed_model
 from models.devices.servo import StreamedServoState
 from models.hybrid import LabMappingState, lab_to_sim, make_lab_mapping, sim_to_lab
-from models.params import InvalidParameter
 from models.rigid_body import rotation_to_quaternion
 
 
 def _overrides(component: Component, params: dict[str, Any]) -> dict[str, Any]:
     return {p.name: params[p.name] for p in component.parameters if p.name in params}
-
-
-def _make(factory, *args):
-    try:
-        return factory(*args)
-    except InvalidParameter as e:
-        raise ParameterError(e.parameter, e.message) from e
 
 
 def _write(y: Values, out: dict[str, Any]) -> None:
@@ -57,7 +49,7 @@ class _ArmAdapter(ModelAdapter):
 
     def __init__(self, params: dict[str, Any]):
         super().__init__(params)
-        self.model = _make(arm_model.make_arm, self.arm, _overrides(self.component, params))
+        self.model = arm_model.make_arm(self.arm, _overrides(self.component, params))
         self.state = arm_model.initial_state(self.model)
 
     def _rail(self, u: Values) -> tuple[float, float, float]:
@@ -97,7 +89,7 @@ class RailAdapter(ModelAdapter):
 
     def __init__(self, params: dict[str, Any]):
         super().__init__(params)
-        self.model = _make(rail_model.make_rail, _overrides(RAIL, params))
+        self.model = rail_model.make_rail(_overrides(RAIL, params))
         self.state = rail_model.initial_state(self.model)
 
     def initialize(self, t0: float, u: Values, y: Values) -> None:
@@ -122,7 +114,7 @@ class HexEAdapter(ModelAdapter):
 
     def __init__(self, params: dict[str, Any]):
         super().__init__(params)
-        self.model = _make(hexe_model.make_hexe, _overrides(HEXE, params))
+        self.model = hexe_model.make_hexe(_overrides(HEXE, params))
         self.state = hexe_model.initial_state(self.model)
 
     def initialize(self, t0: float, u: Values, y: Values) -> None:
@@ -146,7 +138,7 @@ class D415Adapter(ModelAdapter):
 
     def __init__(self, params: dict[str, Any]):
         super().__init__(params)
-        self.model = _make(d415_model.make_d415, _overrides(D415, params))
+        self.model = d415_model.make_d415(_overrides(D415, params))
         self.state = d415_model.initial_state(self.model)
         self.t = 0.0
 
@@ -174,7 +166,7 @@ class ZEDAdapter(ModelAdapter):
 
     def __init__(self, params: dict[str, Any]):
         super().__init__(params)
-        self.model = _make(zed_model.make_zed, _overrides(ZED, params))
+        self.model = zed_model.make_zed(_overrides(ZED, params))
         self.state = zed_model.initial_state(self.model)
         self.t = 0.0
 
@@ -202,7 +194,7 @@ class SunLampAdapter(ModelAdapter):
 
     def __init__(self, params: dict[str, Any]):
         super().__init__(params)
-        self.model = _make(sunlamp_model.make_sunlamp, _overrides(SUNLAMP, params))
+        self.model = sunlamp_model.make_sunlamp(_overrides(SUNLAMP, params))
 
     def _compute(self, u: Values, y: Values) -> None:
         _write(y, sunlamp_model.sunlamp_outputs(self.model, u["s_H"], _scalar(u, "shadow"), u["quat_H_T"],
@@ -222,7 +214,7 @@ class LabMappingAdapter(ModelAdapter):
 
     def __init__(self, params: dict[str, Any]):
         super().__init__(params)
-        self.model = _make(make_lab_mapping, _overrides(LAB_MAPPING, params))
+        self.model = make_lab_mapping(_overrides(LAB_MAPPING, params))
         self.state = LabMappingState()
 
     def _map(self, h: float, u: Values, y: Values) -> None:

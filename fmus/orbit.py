@@ -7,10 +7,9 @@ from __future__ import annotations
 
 from typing import Any
 
-from fmus.adapter import ModelAdapter, ParameterError, Values
+from fmus.adapter import ModelAdapter, Values
 from interfaces.orbit import ORBIT
 from models.orbit import make_orbit, orbit_environment
-from models.params import InvalidParameter
 
 
 class OrbitAdapter(ModelAdapter):
@@ -19,10 +18,7 @@ class OrbitAdapter(ModelAdapter):
     def __init__(self, params: dict[str, Any]):
         super().__init__(params)
         p = {port.name: params.get(port.name, port.start) for port in ORBIT.parameters}
-        try:
-            self.model = make_orbit(p["tle_line1"], p["tle_line2"], p["epoch_utc"])
-        except InvalidParameter as e:
-            raise ParameterError(e.parameter, e.message) from e
+        self.model = make_orbit(p["tle_line1"], p["tle_line2"], p["epoch_utc"])
         self.t0 = 0.0
         self.t = 0.0
 

@@ -3,10 +3,9 @@ from __future__ import annotations
 
 from typing import Any
 
-from fmus.adapter import ModelAdapter, ParameterError, Values
+from fmus.adapter import ModelAdapter, Values
 from interfaces.rg2 import RG2
 from models.gripper import RG2State, grasp_detected, load_rg2, rg2_step
-from models.params import InvalidParameter
 
 
 class RG2Adapter(ModelAdapter):
@@ -14,10 +13,7 @@ class RG2Adapter(ModelAdapter):
 
     def __init__(self, params: dict[str, Any]):
         super().__init__(params)
-        try:
-            self.p = load_rg2({p.name: params[p.name] for p in RG2.parameters if p.name in params})
-        except InvalidParameter as e:
-            raise ParameterError(e.parameter, e.message) from e
+        self.p = load_rg2({p.name: params[p.name] for p in RG2.parameters if p.name in params})
         self.s = RG2State(self.p.width0, 0.0)
 
     def _write(self, y: Values) -> None:

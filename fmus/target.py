@@ -9,9 +9,8 @@ from typing import Any
 
 import numpy as np
 
-from fmus.adapter import ModelAdapter, ParameterError, Values
+from fmus.adapter import ModelAdapter, Values
 from interfaces.target import TARGET
-from models.params import InvalidParameter
 from models.target import initial_state, make_target, propagate_target, target_outputs_into
 
 
@@ -21,10 +20,7 @@ class TargetAdapter(ModelAdapter):
     def __init__(self, params: dict[str, Any]):
         super().__init__(params)
         p = {port.name: params.get(port.name, port.start) for port in TARGET.parameters}
-        try:
-            self.model = make_target(p)
-        except InvalidParameter as e:
-            raise ParameterError(e.parameter, e.message) from e
+        self.model = make_target(p)
         self.x = initial_state(self.model)
         self.t = 0.0
 

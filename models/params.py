@@ -12,7 +12,7 @@ DATA_DIR = Path(__file__).resolve().parent / "data"
 
 
 class InvalidParameter(ValueError):
-    """A parameter value a model refuses; names the parameter (an FMU adapter turns it into ParameterError)."""
+    """A parameter value a model refuses; names the parameter (fmus.adapter.ParameterError is this class)."""
 
     def __init__(self, parameter: str, message: str):
         super().__init__(f"parameter {parameter}: {message}")

@@ -32,6 +32,14 @@ def _plt():
     return plt
 
 
+def _save(fig, path: Path) -> Path:
+    """Lay out, write and close a figure; the path for the report."""
+    fig.tight_layout()
+    fig.savefig(path)
+    _plt().close(fig)
+    return path
+
+
 def _mark_grasp(ax, a: RunAnalysis):
     ax.axvline(a.grasp_time, color="tab:green", lw=0.8, ls=":")
 
@@ -56,10 +64,7 @@ def plot_tcp(a: RunAnalysis, arm: str, path: Path) -> Path | None:
     axs[0].legend(fontsize=8)
     axs[0].set_title(f"{arm.upper()} TCP position: commanded vs followed")
     axs[-1].set_xlabel("time (s)")
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def plot_space(a: RunAnalysis, path: Path) -> Path | None:
@@ -83,10 +88,7 @@ def plot_space(a: RunAnalysis, path: Path) -> Path | None:
     axs[0].legend(fontsize=8)
     axs[0].set_title("simulated chaser TCP and target grasp fixture (Hill frame)")
     axs[-1].set_xlabel("time (s)")
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def plot_joints(a: RunAnalysis, path: Path) -> Path | None:
@@ -107,10 +109,7 @@ def plot_joints(a: RunAnalysis, path: Path) -> Path | None:
         ax.legend(fontsize=7)
         _mark_grasp(ax, a)
     axs[-1].set_xlabel("time (s)")
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def plot_wrench(a: RunAnalysis, path: Path) -> Path | None:
@@ -130,10 +129,7 @@ def plot_wrench(a: RunAnalysis, path: Path) -> Path | None:
         _mark_grasp(ax, a)
     axs[0].set_title("contact wrench on the chaser end effector (frame H)")
     axs[-1].set_xlabel("time (s)")
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def plot_phase(a: RunAnalysis, path: Path) -> Path | None:
@@ -146,10 +142,7 @@ def plot_phase(a: RunAnalysis, path: Path) -> Path | None:
     ax.set_xlabel("time (s)")
     ax.grid(alpha=0.3)
     _mark_grasp(ax, a)
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def plot_lighting(a: RunAnalysis, path: Path) -> Path | None:
@@ -185,10 +178,7 @@ def plot_lighting(a: RunAnalysis, path: Path) -> Path | None:
         ax.grid(alpha=0.3)
         _mark_grasp(ax, a)
     axs[-1, 0].set_xlabel("time (s)")
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def _table(d: dict) -> str:
