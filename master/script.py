@@ -90,6 +90,8 @@ def run_script(path: str | Path, out: str | Path | None = None, sets: list[str] 
                "stopped_early": result.stopped_early,
                "error": None if result.error is None else result.error.message, "algebraic_loops": result.loops,
                "parameters": {name: dict(spec.parameters) for name, spec in system.components.items()}}
+    # the master's part first: a script's summarize() may read it (the parameters the run used)
+    (out / "summary.json").write_text(json.dumps(summary, indent=2, default=_plain) + "\n")
     if callable(getattr(module, "summarize", None)) and result.steps_done > 0:
         try:
             summary.update(module.summarize(out, result) or {})

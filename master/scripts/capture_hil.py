@@ -114,7 +114,12 @@ def summarize(run_dir, result) -> dict:
     import numpy as np
     import pyarrow.parquet as pq
 
+    import json
+
+    from interfaces.ur_arm import UR10, UR5E
+
     out = space.summarize(run_dir, result)
+    used = json.loads((run_dir / "summary.json").read_text()).get("parameters", {})  # as configured for this run
     t = pq.read_table(run_dir / "signals.parquet")
     col = (lambda n: t.column(n).to_numpy())
     vec = (lambda n, k: np.stack([col(f"{n}[{i}]") for i in range(1, k + 1)], axis=1))
@@ -135,7 +140,8 @@ def summarize(run_dir, result) -> dict:
                                     + int(col("lab.workspace_violation")[0] != 0)),
         "protective_stops": int(col("ur5e.protective_stop").any()) + int(col("ur10.protective_stop").any()),
         "hexe_overload": bool(col("hexe.overload").any()),
-        "latency_ms": {"ur5e": None, "ur10": None},
+        "latency_ms": {arm: 1e3 * float(used.get(arm, {}).get("latency_s", comp.port("latency_s").starts()[0]))
+                       for arm, comp in (("ur5e", UR5E), ("ur10", UR10))},
         "energy_injected_J": float(col("contact.energy_injected")[-1]),
     })
     return out

@@ -27,6 +27,7 @@ def test_lab_follows_the_simulation_through_the_reach(tmp_path):
     assert s["completed"] and s["sim_time_s"] == 3.0 and s["phase_final"] == "reach"
     assert s["workspace_violations"] == 0 and s["protective_stops"] == 0 and not s["hexe_overload"]
     assert s["ur5e_track_mm_rms"] < 1.0 and s["ur10_track_mm_rms"] < 1.5
+    assert s["latency_ms"] == {"ur5e": 2.0, "ur10": 8.0}  # devices.json defaults, as configured for the run
     t = pq.read_table(out / "signals.parquet")
     e = t.column("lab.rel_pos_error").to_numpy()[1:]
     assert e.max() < 5e-3  # m: servo lag and latency of both arms while the TCP moves at up to ~0.3 m/s
