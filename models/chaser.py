@@ -7,7 +7,6 @@ from functools import lru_cache
 
 import numpy as np
 import pinocchio as pin
-from scipy.linalg.lapack import dgesv, dposv
 
 from models.chaser_model import MODES, ChaserModel, ChaserParams, build_model, load_params  # noqa: F401 (re-export)
 
@@ -111,9 +110,12 @@ def forward_dynamics(cm: ChaserModel, data: ChaserData, q: np.ndarray, v: np.nda
     M = pin.crba(model, d, q)  # pinocchio 4 returns the full symmetric matrix
     zero = np.zeros(model.nv)
     b = pin.rnea(model, d, q, v, zero) if fext is None else pin.rnea(model, d, q, v, zero, fext)  # C v - J^T f_ext
-    x, info = dposv(M[block], tau[free] - b[free])[1:]  # Cholesky solve: M_ff is symmetric positive definite
-    if info != 0:
-        raise np.linalg.LinAlgError(f"chaser: locked-joint mass matrix not positive definite (LAPACK info {info})")
+    M_ff = M[block]
+    try:
+        np.linalg.cholesky(M_ff)  # M_ff is symmetric positive definite, or the model is broken
+    except np.linalg.LinAlgError:
+        raise np.linalg.LinAlgError("chaser: locked-joint mass matrix not positive definite") from None
+    x = np.linalg.solve(M_ff, tau[free] - b[free])
     a = np.zeros(model.nv)
     a[free] = x
     return a
@@ -257,9 +259,7 @@ def generalized_jacobian(cm: ChaserModel, data: ChaserData, q: np.ndarray) -> np
     model, d = cm.pin_model, data.pin
     A = pin.computeCentroidalMap(model, d, q)
     J = pin.computeFrameJacobian(model, d, q, cm.frame_E, LWA)
-    x, info = dgesv(A[:, cm.v_base], A[:, cm.v_arm])[2:]
-    if info != 0:
-        raise np.linalg.LinAlgError(f"chaser: base block of the centroidal momentum map is singular (info {info})")
+    x = _solve_base_block(A, cm)
     return J[:, cm.v_arm] - J[:, cm.v_base] @ x
 
 
@@ -269,6 +269,15 @@ def generalized_jacobian_drift(cm: ChaserModel, data: ChaserData, q: np.ndarray,
     A = pin.computeCentroidalMap(model, d, q)
     J = pin.computeFrameJacobian(model, d, q, cm.frame_E, LWA)
     return J[:, cm.v_rw] @ w_rw - J[:, cm.v_base] @ np.linalg.solve(A[:, cm.v_base], A[:, cm.v_rw] @ w_rw)
+
+
+def _solve_base_block(A: np.ndarray, cm: ChaserModel) -> np.ndarray:
+    """A_b^-1 A_m for the centroidal momentum map A (LAPACK gesv through numpy: scipy stays out of the FMUs' imports,
+    it took 0.3 s of every run's start; same routine, the same numbers bit for bit on this machine)."""
+    try:
+        return np.linalg.solve(A[:, cm.v_base], A[:, cm.v_arm])
+    except np.linalg.LinAlgError:
+        raise np.linalg.LinAlgError("chaser: base block of the centroidal momentum map is singular") from None
 
 
 def _quat(R: np.ndarray) -> np.ndarray:
@@ -318,9 +327,7 @@ def observe_into(cm: ChaserModel, data: ChaserData, q: np.ndarray, v: np.ndarray
     oME = pin.updateFramePlacement(model, d, cm.frame_E)
     J = pin.getFrameJacobian(model, d, cm.frame_E, LWA)
     A = d.Ag
-    x, info = dgesv(A[:, cm.v_base], A[:, cm.v_arm])[2:]
-    if info != 0:
-        raise np.linalg.LinAlgError(f"chaser: base block of the centroidal momentum map is singular (info {info})")
+    x = _solve_base_block(A, cm)
     oMB = d.oMi[cm.base_joint]
     BME = oMB.actInv(oME)
     y["p_H_B"][:] = q[0:3]

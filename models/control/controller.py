@@ -15,6 +15,7 @@ import pinocchio as pin
 from models.chaser_model import ChaserModel, build_model
 from models.contact import grasp_pose_G_E, load_contact
 from models.control import phases as ph
+from models.control.buffered import BufferedFunction
 from models.control.fixture_prediction import predict_fixture
 from models.chaser import arm_torques_for, create_data
 from models.control.laws import impedance_accel, pd_accel, quintic, quintic_duration
@@ -186,6 +187,7 @@ class CaptureController:
         self.p = p
         self.cm = chaser if chaser is not None else build_model()
         self.pm = build_prediction_model(self.cm)
+        self._kin = BufferedFunction(self.pm.kinematics)  # the same numbers as np.array(pm.kinematics(q))
         self._data = create_data(self.cm)
         self._q_full = np.zeros(self.cm.pin_model.nq)
         self._v_full = np.zeros(self.cm.pin_model.nv)
@@ -306,7 +308,7 @@ class CaptureController:
         # predicted state one period ahead (the command computed now takes effect then)
         q1 = m.q_arm + T * m.dq_arm + 0.5 * T * T * self.u_prev
         dq1 = m.dq_arm + T * self.u_prev
-        p_E, R_E, r_c, J_E, J_rf, M_eff, A_L, I_c, H_mm, J_P = (np.array(x) for x in self.pm.kinematics(q1))
+        p_E, R_E, r_c, J_E, J_rf, M_eff, A_L, I_c, H_mm, J_P = self._kin(q1)
         p_E, r_c = p_E.reshape(-1), r_c.reshape(-1)
         M_payload = None
         if self.phase in (ph.HOLD, ph.STOW, ph.DONE):  # the held target moves with the gripper: add its inertia
@@ -409,7 +411,7 @@ class CaptureController:
     def _safe(self, cmd: Command, m: Measurements) -> Command:
         """After an abort: arm joints braked (computed-torque damping), wheels at zero torque, gripper kept as it is."""
         cmd.phase, cmd.abort_reason = ph.ABORT, self.reason
-        M_eff = np.array(self.pm.kinematics(m.q_arm)[5])  # (without the payload: a conservative brake)
+        M_eff = self._kin(m.q_arm)[5]  # (without the payload: a conservative brake)
         cmd.tau_arm = np.clip(-self.p.brake_rate * (M_eff @ m.dq_arm), -self.p.arm_tau_max, self.p.arm_tau_max)
         cmd.tau_rw = np.zeros(3)
         cmd.gripper_close = self.closed and m.grasp_detected

@@ -84,9 +84,19 @@ class ArmMPC:
         self.steps = steps
         self.Sq, self.Sv = np.kron(self.sq, np.eye(6)), np.kron(self.sv, np.eye(6))
         self.sq2, self.sv2 = self.sq.T @ self.sq, self.sv.T @ self.sv
+        self.qp = DenseQP(6 * N, 3 * 6 * N + 3 * N, p.solver, p.max_iter)
+        # the constraint matrix: the integrator rows once, M_eff and A_L blocks per call; C order for A @ x (the QP's
+        # bound array is column-major: A @ x on it rounds differently), copied into the QP's array per solve
         self.A = np.zeros((4 * 6 * N - 3 * N, 6 * N))
         self.A[0:6 * N], self.A[6 * N:12 * N] = self.Sq, self.Sv
-        self.qp = DenseQP(6 * N, 3 * 6 * N + 3 * N, p.solver, p.max_iter)
+        # the bounds that do not depend on the state, tiled once (the same numbers as tiling them per call)
+        self._q_min, self._q_max = np.tile(p.q_min, N), np.tile(p.q_max, N)
+        self._dq_max = np.tile(p.dq_max, N)
+        tau_lim = p.tau_margin * np.tile(p.tau_max, N)
+        react = p.react_max * np.ones(3 * N)
+        self.qp.lba[12 * N:], self.qp.uba[12 * N:] = np.concatenate([-tau_lim, -react]), np.concatenate([tau_lim, react])
+        self.qp.lbx[:], self.qp.ubx[:] = -np.tile(p.ddq_max, N), np.tile(p.ddq_max, N)
+        self._diag = np.diag_indices(6 * N)
 
     def solve(self, q0, dq0, p_E0, J_pos, J_rot, J_vel, M_eff, A_L, p_des, phi_des, v_des) -> ArmPlan:
         """p_E0: TCP position (H); J_pos, J_rot, J_vel: 3x6, 3x6 and 6x6 maps of joint motion to TCP position,
@@ -94,32 +104,34 @@ class ArmMPC:
         phi_des (N,3) = log(R_des,k R_E0^T) in H, v_des (N,6): the targets."""
         p, N = self.p, self.p.horizon
         sq, sv, steps = self.sq, self.sv, self.steps
+        qp = self.qp
         # residuals at zero acceleration (drift) per step k, as (N, dim) arrays
         ap = steps[:, None] * (J_pos @ dq0) + p_E0 - p_des
         ar = steps[:, None] * (J_rot @ dq0) - phi_des
         av = (J_vel @ dq0) - v_des
-        H = (np.kron(self.sq2, 2.0 * (p.w_pos * J_pos.T @ J_pos + p.w_att * J_rot.T @ J_rot))
-             + np.kron(self.sv2, 2.0 * p.w_vel * J_vel.T @ J_vel))
-        H[np.diag_indices_from(H)] += 2.0 * p.w_acc
-        g = 2.0 * (sq.T @ (p.w_pos * ap @ J_pos + p.w_att * ar @ J_rot) + sv.T @ (p.w_vel * av @ J_vel)).reshape(-1)
+        H = qp.H
+        H[...] = (np.kron(self.sq2, 2.0 * (p.w_pos * J_pos.T @ J_pos + p.w_att * J_rot.T @ J_rot))
+                  + np.kron(self.sv2, 2.0 * p.w_vel * J_vel.T @ J_vel))
+        H[self._diag] += 2.0 * p.w_acc
+        qp.g[:] = 2.0 * (sq.T @ (p.w_pos * ap @ J_pos + p.w_att * ar @ J_rot) + sv.T @ (p.w_vel * av @ J_vel)).reshape(-1)
         q_free = (q0 + steps[:, None] * dq0).reshape(-1)
-        tau_lim = p.tau_margin * np.tile(p.tau_max, N)
-        react = p.react_max * np.ones(3 * N)
         A = self.A
         for k in range(N):
             A[12 * N + 6 * k:12 * N + 6 * k + 6, 6 * k:6 * k + 6] = M_eff
             A[18 * N + 3 * k:18 * N + 3 * k + 3, 6 * k:6 * k + 6] = A_L
-        lba = np.concatenate([np.tile(p.q_min, N) - q_free, -np.tile(p.dq_max, N) - np.tile(dq0, N), -tau_lim, -react])
-        uba = np.concatenate([np.tile(p.q_max, N) - q_free, np.tile(p.dq_max, N) - np.tile(dq0, N), tau_lim, react])
-        lbx, ubx = -np.tile(p.ddq_max, N), np.tile(p.ddq_max, N)
+        qp.A[...] = A
+        dq_t = np.tile(dq0, N)
         # a joint range or speed row that the drifting state (zero acceleration, x = 0) already breaks is relaxed to
         # "no worse than drifting": the QP stays feasible after a disturbance and the plan recovers instead of failing
-        lba, uba = np.minimum(lba, 0.0), np.maximum(uba, 0.0)
-        r = self.qp.solve(H, g, A, lba, uba, lbx, ubx)
-        viol = max_violation(r.x, A, lba, uba, lbx, ubx) if r.status == OK else float("inf")
+        lba, uba = qp.lba, qp.uba
+        np.minimum(self._q_min - q_free, 0.0, out=lba[0:6 * N])
+        np.minimum(-self._dq_max - dq_t, 0.0, out=lba[6 * N:12 * N])
+        np.maximum(self._q_max - q_free, 0.0, out=uba[0:6 * N])
+        np.maximum(self._dq_max - dq_t, 0.0, out=uba[6 * N:12 * N])
+        r = qp.solve_bound()
+        viol = max_violation(r.x, A, lba, uba, qp.lbx, qp.ubx) if r.status == OK else float("inf")
         u = r.x.reshape(N, 6)
-        return ArmPlan(u, (q_free + self.Sq @ r.x).reshape(N, 6), (np.tile(dq0, N) + self.Sv @ r.x).reshape(N, 6), r,
-                       viol)
+        return ArmPlan(u, (q_free + self.Sq @ r.x).reshape(N, 6), (dq_t + self.Sv @ r.x).reshape(N, 6), r, viol)
 
 
 @dataclass
@@ -141,26 +153,30 @@ class BaseMPC:
         N = p.horizon
         self.Sq, self.Sv, self.steps = _integrator_maps(N, p.dt, 3)
         self.qp = DenseQP(3 * N, 3 * N, p.solver, p.max_iter)
+        self._eye = 2.0 * p.w_tau * np.eye(3 * N)
+        self.A = self.Sv / p.rw_inertia                     # wheel speed change per wheel torque (C order for A @ x)
+        self.qp.A[...] = self.A
+        self.qp.lbx[:], self.qp.ubx[:] = -p.rw_tau_max * np.ones(3 * N), p.rw_tau_max * np.ones(3 * N)
 
     def solve(self, theta0, w_b0, w_rw0, I_c, tau_react) -> BasePlan:
         """theta0: attitude error log(R_ref^T R_H_B) in B; tau_react (N,3): arm reaction on the base from the plan."""
         p, N = self.p, self.p.horizon
+        qp = self.qp
         Ic_inv = np.linalg.inv(I_c)
         K = np.kron(np.eye(N), -Ic_inv)                     # base angular acceleration per wheel torque
         d = (K @ tau_react.reshape(-1))                     # ... and from the arm reaction
         th_free = np.tile(theta0, N) + np.tile(w_b0, N) * self.steps + self.Sq @ d
         w_free = np.tile(w_b0, N) + self.Sv @ d
         Bt, Bw = self.Sq @ K, self.Sv @ K
-        H = 2.0 * (p.w_att * Bt.T @ Bt + p.w_rate * Bw.T @ Bw) + 2.0 * p.w_tau * np.eye(3 * N)
-        g = 2.0 * (p.w_att * Bt.T @ th_free + p.w_rate * Bw.T @ w_free)
-        A = self.Sv / p.rw_inertia                          # wheel speed change per wheel torque
-        lba = -p.rw_speed_max - np.tile(w_rw0, N)
-        uba = p.rw_speed_max - np.tile(w_rw0, N)
-        lbx, ubx = -p.rw_tau_max * np.ones(3 * N), p.rw_tau_max * np.ones(3 * N)
-        lba, uba = np.minimum(lba, 0.0), np.maximum(uba, 0.0)  # as in the arm layer: never infeasible at x = 0
-        r = self.qp.solve(H, g, A, lba, uba, lbx, ubx)
-        viol = max_violation(r.x, A, lba, uba, lbx, ubx) if r.status == OK else float("inf")
-        return BasePlan(r.x.reshape(N, 3), (np.tile(w_rw0, N) + A @ r.x).reshape(N, 3), r, viol)
+        qp.H[...] = 2.0 * (p.w_att * Bt.T @ Bt + p.w_rate * Bw.T @ Bw) + self._eye
+        qp.g[:] = 2.0 * (p.w_att * Bt.T @ th_free + p.w_rate * Bw.T @ w_free)
+        w_t = np.tile(w_rw0, N)
+        # as in the arm layer: never infeasible at x = 0
+        np.minimum(-p.rw_speed_max - w_t, 0.0, out=qp.lba)
+        np.maximum(p.rw_speed_max - w_t, 0.0, out=qp.uba)
+        r = qp.solve_bound()
+        viol = max_violation(r.x, self.A, qp.lba, qp.uba, qp.lbx, qp.ubx) if r.status == OK else float("inf")
+        return BasePlan(r.x.reshape(N, 3), (w_t + self.A @ r.x).reshape(N, 3), r, viol)
 
 
 def attitude_error(R_ref: np.ndarray, R: np.ndarray) -> np.ndarray:

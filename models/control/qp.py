@@ -1,6 +1,7 @@
 """A dense QP solved by a CasADi conic plugin, warm-started from the previous solution; status and time per solve."""
 from __future__ import annotations
 
+import ctypes
 import os
 import time
 from dataclasses import dataclass
@@ -20,14 +21,21 @@ class QPResult:
     message: str
 
 
+_LIBC = ctypes.CDLL(None)
+
+
 def _quiet(fn):
-    """Run fn with file descriptor 1 pointed at /dev/null: qpOASES prints a banner on stdout on its first solve."""
+    """Run fn with file descriptor 1 pointed at /dev/null: qpOASES prints a banner on stdout on its first solve.
+
+    C's stdout buffer is flushed before fd 1 is restored (into /dev/null): on a pipe the banner would otherwise sit
+    in that buffer and come out later."""
     saved = os.dup(1)
     null = os.open(os.devnull, os.O_WRONLY)
     try:
         os.dup2(null, 1)
         return fn()
     finally:
+        _LIBC.fflush(None)
         os.dup2(saved, 1)
         os.close(saved)
         os.close(null)
@@ -38,6 +46,11 @@ class DenseQP:
 
     solver: "qpoases" (active set, hot-started by CasADi between calls on the same instance) or "daqp" (dense active
     set); the primal and dual solution of the last call is passed as the warm start of the next.
+
+    The solver runs on numpy arrays bound once to a CasADi FunctionBuffer: no conversion of H and A per call
+    (CasADi turns a numpy argument into a DM element by element, 0.85 ms of a 1 ms arm solve). `solve` copies its
+    arguments into the bound arrays; a caller may also write them in place (`self.H`, `self.A`, ...) and call
+    `solve_bound`.
     """
 
     def __init__(self, n: int, m: int, solver: str = "qpoases", max_iter: int = 200):
@@ -50,31 +63,62 @@ class DenseQP:
         elif solver == "daqp":
             opts.update({"daqp": {"iter_limit": max_iter}})
         self._S = _quiet(lambda: ca.conic("mpc_qp", solver, sp, opts))
-        self._warm = None
+        # CasADi reads the nonzeros column-major: H and A live transposed in C order (Ht[j, i] = H[i, j]); the
+        # public H and A are their transposed views, so writing H[i, j] or A[i, j] lands where CasADi reads it
+        self._Ht, self._At = np.zeros((n, n)), np.zeros((n, m))
+        self.H, self.A = self._Ht.T, self._At.T
+        self.g, self.lba, self.uba, self.lbx, self.ubx = (np.zeros(k) for k in (n, m, m, n, n))
+        self._x0, self._lam_x0, self._lam_a0 = np.zeros(n), np.zeros(n), np.zeros(m)
+        self._x, self._lam_x, self._lam_a, self._cost = np.zeros(n), np.zeros(n), np.zeros(m), np.zeros(1)
+        bound_in = {"h": self._Ht, "g": self.g, "a": self._At, "lba": self.lba, "uba": self.uba, "lbx": self.lbx,
+                    "ubx": self.ubx, "x0": self._x0, "lam_x0": self._lam_x0, "lam_a0": self._lam_a0}
+        bound_out = {"x": self._x, "lam_x": self._lam_x, "lam_a": self._lam_a, "cost": self._cost}
+        self._fb, self._eval = _quiet(self._S.buffer)  # a new memory: qpOASES prints its banner here
+        self._keep = []  # the bound arrays (and the empty ones for unused inputs) must outlive the buffer
+        for i, name in enumerate(self._S.name_in()):
+            a = bound_in.get(name)
+            if a is None:
+                a = np.zeros(self._S.nnz_in(i))  # inputs the dense QP does not use (SOCP data): empty
+            assert a.size == self._S.nnz_in(i), (name, a.size, self._S.nnz_in(i))
+            self._keep.append(a)
+            self._fb.set_arg(i, memoryview(a.reshape(-1)))
+        for i, name in enumerate(self._S.name_out()):
+            a = bound_out[name]
+            assert a.size == self._S.nnz_out(i), (name, a.size, self._S.nnz_out(i))
+            self._keep.append(a)
+            self._fb.set_res(i, memoryview(a))
         self._first = True
 
     def reset(self) -> None:
-        self._warm = None
+        """Forget the warm start: the next solve starts cold (x0 = 0, multipliers 0, CasADi's defaults)."""
+        self._x0[:] = 0.0
+        self._lam_x0[:] = 0.0
+        self._lam_a0[:] = 0.0
 
     def solve(self, H, g, A, lba, uba, lbx, ubx) -> QPResult:
-        args = dict(h=H, g=g, a=A, lba=lba, uba=uba, lbx=lbx, ubx=ubx)
-        if self._warm is not None:
-            args.update(self._warm)
+        self.H[...] = H
+        self.A[...] = A
+        self.g[:], self.lba[:], self.uba[:], self.lbx[:], self.ubx[:] = g, lba, uba, lbx, ubx
+        return self.solve_bound()
+
+    def solve_bound(self) -> QPResult:
+        """Solve with the data now in the bound arrays (H, g, A, lba, uba, lbx, ubx)."""
         t0 = time.perf_counter()
         try:
-            r = _quiet(lambda: self._S(**args)) if self._first else self._S(**args)
+            _quiet(self._eval) if self._first else self._eval()
         except RuntimeError as e:
+            self.reset()
             return QPResult(np.zeros(self.n), SOLVER_ERROR, time.perf_counter() - t0, f"solver error: {e}")
         dt = time.perf_counter() - t0
         self._first = False
-        st = self._S.stats()
-        x = np.array(r["x"]).reshape(-1)
+        x = self._x.copy()
+        st = self._fb.stats()
         if not st.get("success", False) or not np.all(np.isfinite(x)):
             msg = str(st.get("return_status", "failed"))
-            self._warm = None
+            self.reset()
             code = INFEASIBLE if "infeas" in msg.lower() else NOT_CONVERGED
             return QPResult(x, code, dt, f"{self.solver}: {msg}")
-        self._warm = {"x0": r["x"], "lam_x0": r["lam_x"], "lam_a0": r["lam_a"]}
+        self._x0[:], self._lam_x0[:], self._lam_a0[:] = self._x, self._lam_x, self._lam_a
         return QPResult(x, OK, dt, "")
 
 
