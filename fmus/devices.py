@@ -219,10 +219,10 @@ class LabMappingAdapter(ModelAdapter):
 
     def _map(self, h: float, u: Values, y: Values) -> None:
         r = sim_to_lab(self.model, self.state, h, u["p_B_E"], u["quat_B_E"], u["p_H_B"], u["quat_H_B"], u["p_H_G"],
-                       u["quat_H_G"])
+                       u["quat_H_G"], _scalar(u, "rail_s_meas"))
         m = lab_to_sim(self.model, self.state, u["q_ur5e_meas"], u["q_ur10_meas"], _scalar(u, "rail_s_meas"),
                        u["wrench_tcp_comp"], u["p_B_E"], u["quat_B_E"], u["p_H_B"], u["quat_H_B"], u["p_H_G"],
-                       u["quat_H_G"])
+                       u["quat_H_G"], h, bool(u["grasp_detected"][0]))
         y["rail_s_cmd"][0] = r.rail_s_cmd
         y["q_ur5e_cmd"][:] = r.q_ur5e_cmd
         y["q_ur10_cmd"][:] = r.q_ur10_cmd

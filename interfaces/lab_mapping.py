@@ -66,6 +66,16 @@ LAB_MAPPING = Component(
         _s("fixture", 1, "target grasp fixture id (target_3u.json), as the Target FMU's", "Integer"),
         _s("force_deadband", 1, "measured contact forces below this are not passed to the simulation"),
         _s("torque_deadband", 1, "measured contact torques below this are not passed to the simulation"),
+        _s("predictor", 1, "delay compensation: lead the arms' targets by their delays, solve the UR5e for the measured "
+                           "carriage (models/hil_coupling.py)", "Boolean"),
+        _s("lead_ur5e", 1, "predictor: how far ahead the UR5e targets go (its latency + one RTDE period + one mapping "
+                           "step)"),
+        _s("lead_ur10", 1, "predictor: how far ahead the UR10 targets go (its latency + one RTDE period + one mapping "
+                           "step)"),
+        _s("passivity", 1, "delay compensation: two-port passivity controller on the wrench sent to the simulation",
+           "Boolean"),
+        _s("pc_damping_max", 1, "passivity controller: largest translational damping it may add"),
+        _s("pc_rot_damping_max", 1, "passivity controller: largest rotational damping it may add"),
         _s("q_ur5e_ref", 6, "UR5e configuration preferred at start (picks the branch)"),
         _s("q_ur10_ref", 6, "UR10 configuration preferred at start (picks the branch)"),
         _s("w_shoulder", 1, "redundancy cost weight: shoulder singularity"),
@@ -96,6 +106,8 @@ LAB_MAPPING = Component(
         real("q_ur5e_meas", "input", 6, "rad", description="measured UR5e joints (UR5e.q)"),
         real("q_ur10_meas", "input", 6, "rad", description="measured UR10 joints (UR10.q)"),
         real("rail_s_meas", "input", 1, "m", description="measured rail position (Rail.s_encoder)"),
+        Port("grasp_detected", "input", "Boolean", description="the lab RG2 holds the mock-up (RG2.grasp_detected): "
+             "while it does, the whole measured wrench goes to the simulation (no deadband)"),
         real("wrench_tcp_comp", "input", 6, "N, N m", "E",
              description="Hex-E compensated contact wrench on the gripper, torque about the TCP, TCP axes "
                          "(HexE.wrench_tcp_comp)"),
@@ -119,5 +131,12 @@ LAB_MAPPING = Component(
              description="the opposite wrench on the target [force, torque about G], in H (Target.wrench_T)"),
         real("rel_pos_error", "output", 1, "m", description="measured vs simulated E -> G: position difference"),
         real("rel_rot_error", "output", 1, "rad", description="measured vs simulated E -> G: rotation angle"),
+        real("energy_lab_in", "output", 1, "J", description="passivity observer, lab side: work the lab's relative "
+             "motion did against the measured wrench since t0 (what the contact took in)"),
+        real("energy_sim_out", "output", 1, "J", description="passivity observer, simulation side: work the simulated "
+             "relative motion did against the wrench sent to the simulation since t0"),
+        real("energy_injected", "output", 1, "J", description="energy_lab_in - energy_sim_out: what the loop created "
+             "(> 0: the simulation got energy the contact never took)"),
+        real("energy_pc", "output", 1, "J", description="energy the passivity controller took out since t0 (planned)"),
     ),
 )

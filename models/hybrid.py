@@ -7,6 +7,8 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from models.hil_coupling import (CouplingParams, CouplingState, lead, make_coupling, passivity_step,
+                                 rail_for_ur5e)
 from models.params import InvalidParameter, load_parameter_set, positive, real_vector, unit_quaternion, values
 from models.rigid_body import cross, quaternion_to_rotation, rotation_to_quaternion
 from models.target import load_fixtures
@@ -80,6 +82,7 @@ class LabMappingModel:
     q10_ref: tuple[float, ...]
     force_deadband: float = 0.0   # N: measured contact forces below this are not passed to the simulation
     torque_deadband: float = 0.0  # N m: likewise for the torques
+    coupling: CouplingParams = field(default=None)  # delay compensation (models/hil_coupling.py)
     # derived constants of the UR5e-on-rail inverse: flange p in the UR5e base = R_c^T (p_L - s e_x - p_c)
     Rc_T: np.ndarray = field(default=None)
     dpds: tuple[float, float, float] = field(default=None)
@@ -166,7 +169,7 @@ def make_lab_mapping(params: Mapping[str, Any] | None = None) -> LabMappingModel
         reach=positive("redundancy_reach", p["redundancy_reach"]), rail_s0=s0, grid=grid,
         q5_ref=tuple(q5r.tolist()), q10_ref=tuple(q10r.tolist()),
         force_deadband=_non_negative("force_deadband", p["force_deadband"]),
-        torque_deadband=_non_negative("torque_deadband", p["torque_deadband"]), Rc_T=Rc_T,
+        torque_deadband=_non_negative("torque_deadband", p["torque_deadband"]), coupling=make_coupling(p), Rc_T=Rc_T,
         dpds=tuple((-Rc_T[:, 0]).tolist()))
 
 
@@ -180,15 +183,17 @@ class LabMappingState:
     q5: list = field(default_factory=lambda: [0.0] * 6)
     q10: list = field(default_factory=lambda: [0.0] * 6)
     p_L_B: list = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    coupling: CouplingState = field(default_factory=CouplingState)
 
     def to_json(self) -> dict:
         return {"started": self.started, "s": self.s, "v": self.v, "q5": list(self.q5), "q10": list(self.q10),
-                "p_L_B": list(self.p_L_B)}
+                "p_L_B": list(self.p_L_B), "coupling": self.coupling.to_json()}
 
     @classmethod
     def from_json(cls, d: dict) -> "LabMappingState":
         return cls(bool(d["started"]), float(d["s"]), float(d["v"]), [float(x) for x in d["q5"]],
-                   [float(x) for x in d["q10"]], [float(x) for x in d["p_L_B"]])
+                   [float(x) for x in d["q10"]], [float(x) for x in d["p_L_B"]],
+                   CouplingState.from_json(d["coupling"]))
 
 
 # ------------------------------------------------------------------------------------------------- helpers
@@ -325,8 +330,15 @@ class SimToLab:
 
 
 def sim_to_lab(model: LabMappingModel, state: LabMappingState, h: float, p_B_E, quat_B_E, p_H_B, quat_H_B,
-               p_H_G, quat_H_G) -> SimToLab:
-    """Rail and joint targets reproducing the simulated E -> G relative pose; updates `state` (the commands)."""
+               p_H_G, quat_H_G, rail_s_meas: float | None = None) -> SimToLab:
+    """Rail and joint targets reproducing the simulated E -> G relative pose; updates `state` (the commands).
+    With the coupling's predictor on, the UR5e is solved for the measured carriage (rail_s_meas, predicted) and the
+    joint targets go out lead_* ahead (models/hil_coupling.py)."""
+    cp, cs = model.coupling, state.coupling
+    s_pred = None
+    if rail_s_meas is not None and math.isfinite(float(rail_s_meas)):
+        s_pred = rail_for_ur5e(cp, cs, float(rail_s_meas), h)
+    q5_prev, q10_prev, started = list(state.q5), list(state.q10), state.started
     T_B_E = _pose_of(p_B_E, quat_B_E, "quat_B_E")
     T_H_B = _pose_of(p_H_B, quat_H_B, "quat_H_B")
     T_H_G = _pose_of(p_H_G, quat_H_G, "quat_H_G")
@@ -371,7 +383,8 @@ def sim_to_lab(model: LabMappingModel, state: LabMappingState, h: float, p_B_E, 
         else:
             s_star = _aligned_rail_position(model, T_L_F5)
         s_new, v_new = _rail_motion(model, state.s, state.v, s_star, h)
-        q5, _ = _ur5e_at(model, R_b, p0, s_new, state.q5)
+        s_ik = s_pred if (cp.predictor and s_pred is not None) else s_new
+        q5, _ = _ur5e_at(model, R_b, p0, s_ik, state.q5)
         if q5 is None:
             violation |= _ur5e_failure(model, R_b, p0, T_L_F5, state.q5)
             q5 = list(state.q5)
@@ -381,12 +394,20 @@ def sim_to_lab(model: LabMappingModel, state: LabMappingState, h: float, p_B_E, 
     state.started = True
     state.s, state.v, state.q5, state.q10 = float(s_new), float(v_new), list(q5), list(q10)
     state.p_L_B = T_L_B[:3, 3].tolist()
+    out5, out10 = list(q5), list(q10)
+    if cp.predictor and started and cs.q5_prev is not None:
+        # lead each arm by its delay, within the same speed margin as the targets (the lead is no violation)
+        out5, _ = _rate_limit(lead(q5, q5_prev, h, cp.lead_ur5e), cs.q5_prev, model.ur5e.dq_max, h,
+                              model.speed_margin)
+        out10, _ = _rate_limit(lead(q10, q10_prev, h, cp.lead_ur10), cs.q10_prev, model.ur10.dq_max, h,
+                               model.speed_margin)
+    cs.q5_prev, cs.q10_prev = out5, out10
     code = NONE
     for c in (UR5E, UR10, RAIL):
         if violation & MASK[c]:
             code = c
             break
-    return SimToLab(state.s, list(q5), list(q10), code, violation, T_L_B, T_L_E, T_L_T)
+    return SimToLab(state.s, out5, out10, code, violation, T_L_B, T_L_E, T_L_T)
 
 
 def _ur5e_failure(model: LabMappingModel, R_b, p0, T_L_F5: np.ndarray, q_ref) -> int:
@@ -415,7 +436,7 @@ def lab_poses(model: LabMappingModel, q5, q10, s: float) -> tuple[np.ndarray, np
 
 
 def lab_to_sim(model: LabMappingModel, state: LabMappingState, q5, q10, s: float, wrench_tcp, p_B_E, quat_B_E,
-               p_H_B, quat_H_B, p_H_G, quat_H_G) -> dict[str, Any]:
+               p_H_B, quat_H_B, p_H_G, quat_H_G, h: float = 0.0, grasped: bool = False) -> dict[str, Any]:
     """Measured relative pose (E -> G, B -> E, B -> G, H -> G), the contact wrenches on the chaser TCP (about E)
     and on the target (about G), both in H, and how far the measured E -> G is from the simulated one."""
     q5, q10 = [float(x) for x in q5], [float(x) for x in q10]
@@ -433,11 +454,16 @@ def lab_to_sim(model: LabMappingModel, state: LabMappingState, q5, q10, s: float
     T_H_E = T_H_B @ T_B_E
     T_H_Gm = T_H_E @ T_E_G
     R_H_E = T_H_E[:3, :3]
-    # the sensor's noise floor is not a contact: below the deadbands nothing goes to the simulation
-    f = R_H_E @ w[:3] if np.linalg.norm(w[:3]) >= model.force_deadband else np.zeros(3)
-    tau = R_H_E @ w[3:] if np.linalg.norm(w[3:]) >= model.torque_deadband else np.zeros(3)
-    r_EG = R_H_E @ T_E_G[:3, 3]
+    # the sensor's noise floor is not a contact: below the deadbands nothing goes to the simulation, unless the lab
+    # gripper holds the mock-up (then every reading is the grasp's, and a deadband would be slack in the grasp)
+    fb, tb = (0.0, 0.0) if grasped else (model.force_deadband, model.torque_deadband)
+    w_port = np.concatenate((w[:3] if np.linalg.norm(w[:3]) >= fb else np.zeros(3),
+                             w[3:] if np.linalg.norm(w[3:]) >= tb else np.zeros(3)))
     T_E_G_sim = inverse(T_H_E) @ _pose_of(p_H_G, quat_H_G, "quat_H_G")
+    cs = state.coupling
+    w_app = passivity_step(model.coupling, cs, h, T_E_G_sim, T_E_G, w_port)
+    f, tau = R_H_E @ w_app[:3], R_H_E @ w_app[3:]
+    r_EG = R_H_E @ T_E_G[:3, 3]
     dp, dth = relative_pose_error(T_E_G_sim, T_E_G)
     return {"p_E_G_meas": T_E_G[:3, 3].copy(), "quat_E_G_meas": rotation_to_quaternion(T_E_G[:3, :3]),
             "p_B_E_meas": T_B_Em[:3, 3].copy(), "quat_B_E_meas": rotation_to_quaternion(T_B_Em[:3, :3]),
@@ -445,7 +471,8 @@ def lab_to_sim(model: LabMappingModel, state: LabMappingState, q5, q10, s: float
             "p_H_G_meas": T_H_Gm[:3, 3].copy(), "quat_H_G_meas": rotation_to_quaternion(T_H_Gm[:3, :3]),
             "wrench_E_meas": np.concatenate((f, tau)),
             "wrench_T_meas": np.concatenate((-f, -tau + cross(r_EG, f))),
-            "rel_pos_error": dp, "rel_rot_error": dth}
+            "rel_pos_error": dp, "rel_rot_error": dth, "energy_lab_in": cs.e_lab, "energy_sim_out": cs.w_sim,
+            "energy_injected": cs.e_lab - cs.w_sim, "energy_pc": cs.e_pc}
 
 
 def relative_pose_error(T_a: np.ndarray, T_b: np.ndarray) -> tuple[float, float]:

@@ -29,6 +29,20 @@ UR10_MULTIPLE = 8      # UR10 at 125 Hz
 LAMP_MULTIPLE = 10     # sun lamp at 100 Hz
 DECIMATION = 10        # record at 100 Hz
 STOP_WHEN = space.STOP_WHEN
+# the experiment's mapping: the capture's fixture, the delay compensation on (predictor and passivity controller;
+# `--set lab.predictor=false --set lab.passivity=false` runs the raw loop)
+LAB = {"fixture": space.TARGET["fixture"], "predictor": True, "passivity": True}
+# The lab's contact: the grasp interface of the HIL set-up is compliant ("real compliance": compliant finger pads and
+# a compliant mock-up mount, assumed), so that the contact's natural frequency against the light simulated target
+# (0.27 kg effective at the fixture) stays inside what the arms replay: sqrt(k / m) = 19 rad/s against the UR10's
+# servoJ bandwidth of 17 rad/s and its ~18 ms delay. The simulation-only capture keeps contact.json's stiff figures.
+LAB_CONTACT = {"k_pen": 100.0, "d_pen": 5.0, "k_lin": 100.0, "d_lin": 5.0, "k_rot": 0.1, "d_rot": 0.01}
+# The controller in the loop: a slower stow (the compliant grasp must carry the target's inertia) and a done rate
+# tolerance above the held mock-up's jitter (the Hex-E noise reaches the simulation through the grasp, ~0.3 deg/s)
+CONTROLLER = {"stow_speed": 0.1, "done_rate_tol": 0.02}
+# servoJ tuned for the loop: gain 1000 and lookahead 0.05 s (LAB.md ranges [100, 2000], [0.03, 0.2] s) give
+# omega_n = 31.6 rad/s, zeta = 0.79, well above the grasp's 19 rad/s (UR's default 300 / 0.1 s: 17.3 rad/s)
+ARM = {"gain": 1000.0, "lookahead_time": 0.05}
 
 
 def system() -> System:
@@ -38,13 +52,13 @@ def system() -> System:
     s.add("orbit", build("Orbit"), step_multiple=space.ORBIT_MULTIPLE)
     s.add("target", build("Target"), parameters=dict(space.TARGET))
     s.add("chaser", build("Chaser"), parameters=dict(space.CHASER))
-    s.add("controller", build("Controller"), step_multiple=space.CONTROL_MULTIPLE)
+    s.add("controller", build("Controller"), parameters=dict(CONTROLLER), step_multiple=space.CONTROL_MULTIPLE)
     s.add("rg2", build("RG2"))
-    s.add("contact", build("Contact"))
-    s.add("lab", build("LabMapping"), parameters={"fixture": space.TARGET["fixture"]}, step_multiple=LAB_MULTIPLE)
-    s.add("ur5e", build("UR5e"), step_multiple=LAB_MULTIPLE)
+    s.add("contact", build("Contact"), parameters=dict(LAB_CONTACT))
+    s.add("lab", build("LabMapping"), parameters=dict(LAB), step_multiple=LAB_MULTIPLE)
+    s.add("ur5e", build("UR5e"), parameters=dict(ARM), step_multiple=LAB_MULTIPLE)
     s.add("rail", build("Rail"), step_multiple=LAB_MULTIPLE)
-    s.add("ur10", build("UR10"), step_multiple=UR10_MULTIPLE)
+    s.add("ur10", build("UR10"), parameters=dict(ARM), step_multiple=UR10_MULTIPLE)
     s.add("hexe", build("HexE"), step_multiple=LAB_MULTIPLE)
     s.add("d415", build("D415"), step_multiple=LAB_MULTIPLE)
     s.add("zed", build("ZED"), step_multiple=LAB_MULTIPLE)
@@ -83,6 +97,7 @@ def system() -> System:
     c("rg2.width", "contact.width")
     c("rg2.grip_force", "contact.grip_force")
     c("rg2.grasp_detected", "contact.grasped")
+    c("rg2.grasp_detected", "lab.grasp_detected")
     c("contact.object_width", "rg2.object_width")
     c("contact.wrench_E", "hexe.wrench_contact_L")
     for port in ("quat_L_flange", "v_L_flange", "a_L_flange"):
@@ -142,6 +157,9 @@ def summarize(run_dir, result) -> dict:
         "hexe_overload": bool(col("hexe.overload").any()),
         "latency_ms": {arm: 1e3 * float(used.get(arm, {}).get("latency_s", comp.port("latency_s").starts()[0]))
                        for arm, comp in (("ur5e", UR5E), ("ur10", UR10))},
-        "energy_injected_J": float(col("contact.energy_injected")[-1]),
+        "energy_injected_J": float(col("lab.energy_injected")[-1]),
+        "energy_lab_in_J": float(col("lab.energy_lab_in")[-1]),
+        "energy_sim_out_J": float(col("lab.energy_sim_out")[-1]),
+        "energy_pc_J": float(col("lab.energy_pc")[-1]),
     })
     return out

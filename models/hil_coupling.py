@@ -1,0 +1,156 @@
+"""Delay compensation of the hybrid HIL loop: a predictor on the lab commands, a two-port passivity observer and
+controller on the contact wrench fed back to the simulation."""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Mapping
+
+import numpy as np
+
+from models.params import InvalidParameter
+
+# The loop. The simulation's E -> G relative pose goes to the lab (LabMapping -> servoJ arms), where the contact
+# happens; the Hex-E wrench comes back and acts on the simulated bodies. Every element between the simulation and
+# the lab contact delays: the master's one-step coupling, the arms' command latency, servoJ's one-period
+# interpolation, the sensor's sampling and low-pass. A stiff contact behind a delay is not passive: it gives back
+# more energy than it took (impacts come out too hard, a grasp rings up).
+#
+# Predictor. A servoJ axis with the speed feed-forward (models/devices/servo.py) follows a command stream sampled at
+# a constant speed exactly, one latency plus one command period late. So each arm is commanded lead_* seconds ahead:
+# q_cmd = q + lead dq/dt, dq/dt from the last two mapped targets. The UR5e's joints are solved for the carriage
+# where it will be when they take effect (measured rail position + lead_ur5e times its measured speed), not where
+# it was commanded: the arm absorbs the rail's servo lag.
+#
+# Passivity (time-domain passivity, two-port: Ryu and Hannaford; De Stefano, Balachandran and Secchi, IEEE T-RO
+# 36(1), 2020, for rendered free-floating dynamics). Per mapping call k (interval h):
+#   lab side  E_lab += w_meas . d_lab       the work the lab's relative motion d_lab (twist increment of the
+#                                           fixture seen from the TCP, [translation at E, rotation], E axes) did
+#                                           against the measured wrench w_meas on the TCP: what the contact took in
+#   sim side  W_sim += w_applied . d_sim    the same for the simulated relative motion against the wrench that
+#                                           was in force over the interval (applied two calls ago: the master
+#                                           delivers an output one call later, the bodies hold it over the next)
+# The lab contact is passive, so an ideal loop has W_sim = E_lab; injected = E_lab - W_sim is the energy the loop
+# created. With `passivity` on, whenever max(E_lab, 0) > W_sim (the two-port bound, or the one-port one W_sim >= 0
+# where the lab reading itself is not passive: sensor lag, tool inertia) the controller adds a damping wrench on the simulated
+# relative motion, w_pc = lambda [c_lin d, c_rot theta] / h (d, theta: the last simulated increment, the prediction
+# of the next), lambda in [0, 1] chosen to take the whole excess out over one interval, capped at the damping
+# c_lin <= pc_damping_max, c_rot <= pc_rot_damping_max (what an explicit 1 kHz step of the light target bears).
+# The wrench pair stays internal (equal and opposite about E), so momentum is untouched.
+
+PARAMS = ("predictor", "lead_ur5e", "lead_ur10", "passivity", "pc_damping_max", "pc_rot_damping_max")
+
+
+@dataclass(frozen=True)
+class CouplingParams:
+    predictor: bool
+    lead_ur5e: float          # s
+    lead_ur10: float          # s
+    passivity: bool
+    pc_damping_max: float     # N s/m
+    pc_rot_damping_max: float  # N m s/rad
+
+
+def make_coupling(p: Mapping[str, Any]) -> CouplingParams:
+    vals = {}
+    for name in ("lead_ur5e", "lead_ur10", "pc_damping_max", "pc_rot_damping_max"):
+        v = float(np.asarray(p[name], float).reshape(-1)[0])
+        if not math.isfinite(v) or v < 0.0:
+            raise InvalidParameter(name, f"must be >= 0, got {p[name]!r}")
+        vals[name] = v
+    for name in ("predictor", "passivity"):
+        vals[name] = bool(np.asarray(p[name]).reshape(-1)[0])
+    return CouplingParams(**vals)
+
+
+@dataclass
+class CouplingState:
+    """What the predictor and the passivity observer remember between calls (JSON round trip exact)."""
+
+    q5_prev: list | None = None       # the last mapped UR5e / UR10 targets before the lead
+    q10_prev: list | None = None
+    s_meas_prev: float | None = None  # m, the last measured rail position
+    X_sim_prev: list | None = None    # simulated T_E_G at the last call (4 x 4 nested lists)
+    X_lab_prev: list | None = None    # measured T_E_G at the last call
+    w_meas_prev: list | None = None   # the measured wrench at the last call (E axes)
+    applied: list = field(default_factory=lambda: [None, None])  # wrenches output one and two calls ago (E axes)
+    d_sim_prev: list = field(default_factory=lambda: [0.0] * 6)   # the last simulated increment [d, theta]
+    e_lab: float = 0.0                # J
+    w_sim: float = 0.0                # J
+    e_pc: float = 0.0                 # J, taken out by the passivity controller (its share of w_sim)
+
+    def to_json(self) -> dict:
+        return {k: getattr(self, k) for k in self.__dataclass_fields__}
+
+    @classmethod
+    def from_json(cls, d: dict) -> "CouplingState":
+        return cls(**d)
+
+
+# ------------------------------------------------------------------------------------------------- predictor
+
+def lead(q: list, q_prev: list | None, h: float, tau: float) -> list:
+    """q + tau dq/dt with dq/dt = (q - q_prev) / h (q itself when there is no previous target or tau = 0)."""
+    if q_prev is None or tau == 0.0 or h <= 0.0:
+        return list(q)
+    c = tau / h
+    return [a + c * (a - b) for a, b in zip(q, q_prev)]
+
+
+def rail_for_ur5e(p: CouplingParams, st: CouplingState, s_meas: float, h: float) -> float:
+    """Where the carriage will be when the UR5e's next targets take effect: s_meas + lead_ur5e ds/dt."""
+    s_prev = st.s_meas_prev
+    st.s_meas_prev = float(s_meas)
+    if s_prev is None or h <= 0.0:
+        return float(s_meas)
+    return float(s_meas + p.lead_ur5e * (s_meas - s_prev) / h)
+
+
+# ------------------------------------------------------------------------------------------------- passivity
+
+def increment(X_prev: np.ndarray, X: np.ndarray) -> np.ndarray:
+    """[d, theta] of the fixture seen from the TCP between two T_E_G: theta = log(R R_prev^T), d the displacement of
+    the fixture's material point at E's origin, d = dp - theta x p_mid (first order in the step), E axes."""
+    R_d = X[:3, :3] @ X_prev[:3, :3].T
+    c = max(-1.0, min(1.0, 0.5 * (R_d[0, 0] + R_d[1, 1] + R_d[2, 2] - 1.0)))
+    a = math.acos(c)
+    v = np.array([R_d[2, 1] - R_d[1, 2], R_d[0, 2] - R_d[2, 0], R_d[1, 0] - R_d[0, 1]])
+    th = 0.5 * v * (a / math.sin(a) if a > 1e-9 else 1.0)
+    p_mid = 0.5 * (X[:3, 3] + X_prev[:3, 3])
+    d = X[:3, 3] - X_prev[:3, 3] - np.cross(th, p_mid)
+    return np.concatenate((d, th))
+
+
+def passivity_step(p: CouplingParams, st: CouplingState, h: float, X_sim: np.ndarray, X_lab: np.ndarray,
+                   w_meas: np.ndarray) -> np.ndarray:
+    """Update the two ledgers with the interval that just ended and return the wrench to apply to the simulation
+    (E axes, [force, torque about E] on the TCP): w_meas plus, with `passivity`, the controller's damping."""
+    if st.X_lab_prev is not None:
+        d_lab = increment(np.asarray(st.X_lab_prev), X_lab)
+        w_avg = 0.5 * (w_meas + np.asarray(st.w_meas_prev))  # the sensor's samples at both ends of the interval
+        st.e_lab += float(w_avg @ d_lab)
+    if st.X_sim_prev is not None:
+        d_sim = increment(np.asarray(st.X_sim_prev), X_sim)
+        held = st.applied[0]
+        if held is not None:
+            st.w_sim += float(np.asarray(held) @ d_sim)
+        st.d_sim_prev = d_sim.tolist()
+    st.X_lab_prev, st.X_sim_prev = X_lab.tolist(), X_sim.tolist()
+    st.w_meas_prev = w_meas.tolist()
+    w = w_meas.copy()
+    if p.passivity and h > 0.0:
+        # what the loop will have created once the wrench already on its way (output last call) and this one have
+        # acted, each over a repeat of the last increment
+        d = np.asarray(st.d_sim_prev)
+        pending = float(np.asarray(st.applied[1]) @ d) if st.applied[1] is not None else 0.0
+        # the stricter of the two-port bound (no more out than the lab took in) and the one-port one (no net energy
+        # out at all): a lab reading that is not passive itself (sensor lag, tool inertia) must not loosen it
+        excess = max(st.e_lab, 0.0) - st.w_sim - pending - float(w_meas @ d)
+        dd = p.pc_damping_max * float(d[:3] @ d[:3]) + p.pc_rot_damping_max * float(d[3:] @ d[3:])
+        if excess > 0.0 and dd > 0.0:
+            lam = min(1.0, excess / (dd / h))
+            w_pc = np.concatenate((lam * p.pc_damping_max * d[:3], lam * p.pc_rot_damping_max * d[3:])) / h
+            st.e_pc += float(w_pc @ d)
+            w = w + w_pc
+    st.applied = [st.applied[1], w.tolist()]
+    return w
