@@ -1,4 +1,4 @@
-"""The static lab scene: robot placements from lab_layout.json, curtains, lamp and camera stands from lab_scene.json."""
+"""The static lab scene: robot placements from lab_layout.json, curtains and the lamp stand from lab_scene.json."""
 from __future__ import annotations
 
 import copy
@@ -23,7 +23,6 @@ RAIL_COLOR = (120, 124, 130, 255)
 PEDESTAL_COLOR = (90, 94, 100, 255)
 STAND_COLOR = (60, 60, 64, 255)
 LAMP_COLOR = (255, 236, 170, 255)
-ZED_COLOR = (40, 40, 44, 255)
 
 # The documented default layout, used when a lab has no lab_scene.json (same figures as the committed file).
 DEFAULT_SCENE = {
@@ -51,14 +50,6 @@ DEFAULT_SCENE = {
         "pole_radius": {"value": 0.025, "unit": "m", "source": "assumed"},
         "base_size": {"value": [0.5, 0.5, 0.03], "unit": "m", "source": "assumed"},
         "head_clearance": {"value": 0.3, "unit": "m", "source": "assumed: pole top 0.3 m below the head centre"},
-    },
-    "zed": {
-        "position_L": {"value": [1.2, 2.5, 1.5], "unit": "m", "source": "assumed: ZED (LAB.md) on a stand beside the UR10"},
-        "aim_L": {"value": [3.0, 0.8, 1.2], "unit": "m", "source": "assumed: looking at the mock-up's workspace"},
-        "size": {"value": [0.175, 0.03, 0.033], "unit": "m", "source": "Stereolabs ZED 2 datasheet"},
-        "pole_radius": {"value": 0.02, "unit": "m", "source": "assumed"},
-        "base_size": {"value": [0.4, 0.4, 0.03], "unit": "m", "source": "assumed"},
-        "head_clearance": {"value": 0.1, "unit": "m", "source": "assumed: pole top 0.1 m below the camera centre"},
     },
 }
 
@@ -97,9 +88,8 @@ class Light:
 class Scene:
     layout: Layout
     geometry: dict               # ur_geometry.json (robot, tool and mock-up envelopes)
-    objects: tuple               # StaticObject: floor, rail beam, pedestal, curtains, stands, lamp head, ZED
+    objects: tuple               # StaticObject: floor, rail beam, pedestal, curtains, lamp stand and head
     lamp: Light
-    zed: Light
     overlap_tolerance: float
     file: str                    # the scene file used ("<default>" when none)
 
@@ -195,6 +185,9 @@ def load_geometry(path: Path | str = GEOMETRY_FILE) -> dict:
     g["mockup"]["fixtures"] = {int(fx["id"]): {"name": fx["name"], "p_T_G": fx["p_T_G"]["value"],
                                                "quat_T_G": fx["quat_T_G"]["value"]} for fx in target["fixtures"]}
     g["mockup"]["grasped_fixture"] = int(target["fixture"]["value"])
+    # the ZED rides on the mock-up where its device model has it (one source: devices.json zed.mount_T_Z)
+    if devices_file.exists() and "mount_T_Z" in dev.get("zed", {}):
+        g.setdefault("zed", {})["mount_T_Z"] = [float(x) for x in dev["zed"]["mount_T_Z"]["value"]]
     return g
 
 
@@ -255,7 +248,7 @@ def _stand(prefix: str, d: dict, file: str, head_shape: Shape, source: str) -> l
                          source),
             StaticObject(f"{prefix}_pole", Shape("cylinder", (r, top - base[2]),
                                                  pose((pos[0], pos[1], (top + base[2]) / 2)), STAND_COLOR), source),
-            StaticObject(prefix if prefix == "zed" else f"{prefix}_head", head_shape, source)]
+            StaticObject(f"{prefix}_head", head_shape, source)]
 
 
 def load_scene(path: Path | str | None = SCENE_FILE, layout_path: Path | str = LAYOUT_FILE,
@@ -271,7 +264,7 @@ def load_scene(path: Path | str | None = SCENE_FILE, layout_path: Path | str = L
     try:
         tol = _pos(d["overlap_tolerance"], f, "overlap_tolerance")
         floor_t = _pos(d["floor_thickness"], f, "floor_thickness")
-        lamp_d, zed_d = d["lamp"], d["zed"]
+        lamp_d = d["lamp"]
         raw_objects = d["objects"]
     except KeyError as e:
         raise HilsError(f"missing entry {e.args[0]}", file=f, variable=e.args[0]) from e
@@ -283,19 +276,17 @@ def load_scene(path: Path | str | None = SCENE_FILE, layout_path: Path | str = L
     head = Shape("box", tuple(_vec(lamp_d["head_size"], 3, f, "lamp.head_size")), _aimed(lamp_pos, lamp_aim),
                  LAMP_COLOR)
     objects += _stand("lamp", lamp_d, f, head, "lab_scene.json lamp")
-    zed_pos = _vec(zed_d["position_L"], 3, f, "zed.position_L")
-    zed_aim = _vec(zed_d["aim_L"], 3, f, "zed.aim_L")
-    zed_box = Shape("box", tuple(_vec(zed_d["size"], 3, f, "zed.size")), _aimed(zed_pos, zed_aim), ZED_COLOR)
-    objects += _stand("zed", zed_d, f, zed_box, "lab_scene.json zed")
+    if "zed" in d:
+        raise HilsError("the ZED has no stand: it rides on the mock-up at devices.json zed.mount_T_Z (the ZED FMU's "
+                        "mount); remove the scene's 'zed' entry", file=f, variable="zed")
     names = [o.name for o in objects]
     dup = sorted({n for n in names if names.count(n) > 1})
     if dup:
         raise HilsError(f"object name {dup[0]!r} is used twice", file=f, variable=dup[0])
     half = np.radians(_pos(lamp_d["beam_half_angle"], f, "lamp.beam_half_angle"))
     lamp = Light(lamp_pos, (lamp_aim - lamp_pos) / np.linalg.norm(lamp_aim - lamp_pos), float(half))
-    zed = Light(zed_pos, (zed_aim - zed_pos) / np.linalg.norm(zed_aim - zed_pos), 0.0)
     _check_layout(layout, tol, str(layout_path))
-    scene = Scene(layout, geometry, tuple(objects), lamp, zed, tol, f)
+    scene = Scene(layout, geometry, tuple(objects), lamp, tol, f)
     if check:
         check_overlaps(scene)
     return scene

@@ -196,7 +196,7 @@ def fixture_poses(geometry: dict) -> dict[int, np.ndarray]:
 
 def mockup_robot(geometry: dict, parent: str) -> Robot:
     """The 3U mock-up held by the UR10's RG2 v2 (body at ur10_grasp_F_T in the flange frame, as the device model and
-    the lab mapping have it): body, solar panel on the +z face, grasp fixtures (bars on posts)."""
+    the lab mapping have it): body, solar panel on the +z face, grasp fixtures (bars on posts), the ZED."""
     mk = geometry["mockup"]
     env = np.asarray(mk["envelope"], float)
     pt = mk["panel_thickness"]
@@ -216,6 +216,11 @@ def mockup_robot(geometry: dict, parent: str) -> Robot:
         name = f"mockup_fixture_{fid}"
         links.append(Link(name, shapes))
         joints.append(Joint(f"{name}_fixed", "fixed", "mockup", name, T))
+    zed = geometry.get("zed", {})
+    if "mount_T_Z" in zed:  # the ZED on the mock-up, where the ZED device model measures (devices.json zed.mount_T_Z)
+        m = zed["mount_T_Z"]
+        links.append(Link("mockup_zed", [box_at(zed["size"], color=TOOL_DARK)]))
+        joints.append(Joint("mockup_zed_fixed", "fixed", "mockup", "mockup_zed", pose(m[:3], m[3:])))
     return Robot("mockup", links, joints)
 
 

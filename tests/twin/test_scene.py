@@ -17,7 +17,8 @@ def test_committed_scene_and_default_layout():
     assert default.file == "<default>"
     names = {o.name for o in committed.objects}
     assert {"floor", "rail", "ur10_pedestal", "curtain_west", "curtain_east", "curtain_south", "curtain_north",
-            "lamp_head", "lamp_pole", "zed", "zed_pole"} <= names
+            "lamp_head", "lamp_pole"} <= names
+    assert not {"zed", "zed_pole", "zed_base"} & names  # the ZED rides on the mock-up (the URDF's mockup_zed)
     assert names == {o.name for o in default.objects}
     for o in json.loads(SCENE_FILE.read_text())["objects"]:
         assert o["source"]  # every figure says where it comes from
@@ -83,3 +84,21 @@ def test_the_grasped_fixture_comes_from_the_run(tmp_path):
     sc2 = load_scene()
     (tmp_path / "summary.json").write_text(json.dumps({"parameters": {}}))
     assert use_run_fixture(sc2, tmp_path).geometry["mockup"]["grasped_fixture"] == default
+
+
+def test_zed_rides_on_the_mock_up_where_its_device_model_measures(kin, tmp_path):
+    """One source for the ZED: the twin's mockup_zed link sits at devices.json zed.mount_T_Z in the mock-up body
+    frame, the pose the ZED FMU's IMU and tracking use; a scene file that still puts a ZED on a stand is refused."""
+    from models.devices.zed import make_zed
+
+    cfg = np.zeros(13)
+    cfg[0] = 3.0
+    T_L_T = kin.frame_pose(cfg, "mockup")
+    T_L_Z = kin.frame_pose(cfg, "mockup_zed")
+    assert np.abs(np.linalg.inv(T_L_T) @ T_L_Z - make_zed().T_T_Z).max() < 1e-12
+    d = json.loads(SCENE_FILE.read_text())
+    d["zed"] = {"position_L": {"value": [1.2, 2.5, 1.5], "unit": "m", "source": "old stand"}}
+    p = tmp_path / "scene_zed.json"
+    p.write_text(json.dumps(d))
+    code, out, err = hils("twin", "scene", "--scene", p)
+    assert code == 2 and "mount_T_Z" in err + out
