@@ -138,5 +138,9 @@ LAB_MAPPING = Component(
         real("energy_injected", "output", 1, "J", description="energy_lab_in - energy_sim_out: what the loop created "
              "(> 0: the simulation got energy the contact never took)"),
         real("energy_pc", "output", 1, "J", description="energy the passivity controller took out since t0 (planned)"),
+        Port("impacts", "output", "Integer", description="impacts the simulation felt so far (contact, then "
+             "separation, no grasp)"),
+        real("cor", "output", 1, "1", start=-1.0, description="coefficient of restitution of the last impact "
+             "(-v_out / v_in along the contact normal, simulated motion); -1 before the first"),
     ),
 )

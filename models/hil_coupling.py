@@ -78,6 +78,11 @@ class CouplingState:
     e_lab: float = 0.0                # J
     w_sim: float = 0.0                # J
     e_pc: float = 0.0                 # J, taken out by the passivity controller (its share of w_sim)
+    in_impact: bool = False           # impact monitor: a contact without a grasp is under way
+    n: list | None = None             # its normal (direction of the first force on the TCP)
+    v_in: float = 0.0                 # m/s, approach speed along n when it began
+    impacts: int = 0                  # completed impacts (contact, then separation, no grasp)
+    cor: float = -1.0                 # coefficient of restitution of the last completed impact (-1: none yet)
 
     def to_json(self) -> dict:
         return {k: getattr(self, k) for k in self.__dataclass_fields__}
@@ -154,3 +159,24 @@ def passivity_step(p: CouplingParams, st: CouplingState, h: float, X_sim: np.nda
             w = w + w_pc
     st.applied = [st.applied[1], w.tolist()]
     return w
+
+
+def impact_step(st: CouplingState, w_port: np.ndarray, h: float, grasped: bool) -> None:
+    """Coefficient of restitution of each impact the simulation feels: the contact begins with the first force on
+    the TCP (normal n along it), ends when the force is gone; cor = -v_out / v_in, v the simulated speed of the
+    fixture towards the TCP along n (the last increment over h) at both moments. A contact that ends in a grasp is
+    no impact."""
+    f = np.asarray(w_port[:3], float)
+    nf = float(np.linalg.norm(f))
+    v = np.asarray(st.d_sim_prev[:3]) / h if h > 0.0 else np.zeros(3)
+    if not st.in_impact:
+        if nf > 0.0 and not grasped:
+            st.in_impact, st.n = True, (f / nf).tolist()
+            st.v_in = float(v @ f) / nf
+    elif grasped:
+        st.in_impact = False
+    elif nf == 0.0:
+        st.in_impact = False
+        if st.v_in > 0.0:
+            st.cor = -float(v @ np.asarray(st.n)) / st.v_in
+            st.impacts += 1

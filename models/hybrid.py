@@ -7,7 +7,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from models.hil_coupling import (CouplingParams, CouplingState, lead, make_coupling, passivity_step,
+from models.hil_coupling import (CouplingParams, CouplingState, impact_step, lead, make_coupling, passivity_step,
                                  rail_for_ur5e)
 from models.params import InvalidParameter, load_parameter_set, positive, real_vector, unit_quaternion, values
 from models.rigid_body import cross, quaternion_to_rotation, rotation_to_quaternion
@@ -462,6 +462,7 @@ def lab_to_sim(model: LabMappingModel, state: LabMappingState, q5, q10, s: float
     T_E_G_sim = inverse(T_H_E) @ _pose_of(p_H_G, quat_H_G, "quat_H_G")
     cs = state.coupling
     w_app = passivity_step(model.coupling, cs, h, T_E_G_sim, T_E_G, w_port)
+    impact_step(cs, w_port, h, grasped)
     f, tau = R_H_E @ w_app[:3], R_H_E @ w_app[3:]
     r_EG = R_H_E @ T_E_G[:3, 3]
     dp, dth = relative_pose_error(T_E_G_sim, T_E_G)
@@ -472,7 +473,7 @@ def lab_to_sim(model: LabMappingModel, state: LabMappingState, q5, q10, s: float
             "wrench_E_meas": np.concatenate((f, tau)),
             "wrench_T_meas": np.concatenate((-f, -tau + cross(r_EG, f))),
             "rel_pos_error": dp, "rel_rot_error": dth, "energy_lab_in": cs.e_lab, "energy_sim_out": cs.w_sim,
-            "energy_injected": cs.e_lab - cs.w_sim, "energy_pc": cs.e_pc}
+            "energy_injected": cs.e_lab - cs.w_sim, "energy_pc": cs.e_pc, "impacts": cs.impacts, "cor": cs.cor}
 
 
 def relative_pose_error(T_a: np.ndarray, T_b: np.ndarray) -> tuple[float, float]:

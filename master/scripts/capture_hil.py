@@ -124,6 +124,14 @@ def system() -> System:
     return s
 
 
+def cor_per_impact(impacts, cor) -> list:
+    """The coefficient of restitution of each impact, from the recorded counter and last value (one per new count)."""
+    import numpy as np
+
+    k = np.flatnonzero(np.diff(np.concatenate(([0], impacts.astype(int)))) > 0)
+    return [float(cor[i]) for i in k]
+
+
 def summarize(run_dir, result) -> dict:
     """The capture figures (as capture.py) plus the lab's: relative pose error, tracking, rail travel, violations."""
     import numpy as np
@@ -161,5 +169,6 @@ def summarize(run_dir, result) -> dict:
         "energy_lab_in_J": float(col("lab.energy_lab_in")[-1]),
         "energy_sim_out_J": float(col("lab.energy_sim_out")[-1]),
         "energy_pc_J": float(col("lab.energy_pc")[-1]),
+        "cor": cor_per_impact(col("lab.impacts"), col("lab.cor")),
     })
     return out

@@ -1,16 +1,19 @@
 """The lab in the loop (master/scripts/capture_hil.py) through our master: the first 3 s of the reach, where the
 lab must follow the simulation - no workspace violation, no protective stop, sub-millimetre arm tracking and the
-lab's relative pose within a few millimetres of the simulated one."""
+lab's relative pose within a few millimetres of the simulated one; then whole captures at zero latency and at 8 ms
+on each arm, with the delay compensation on and off."""
 from __future__ import annotations
 
 import json
 import os
 import subprocess
 import sys
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
 import pyarrow.parquet as pq
+import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -34,3 +37,58 @@ def test_lab_follows_the_simulation_through_the_reach(tmp_path):
     assert np.degrees(t.column("lab.rel_rot_error").to_numpy()[1:].max()) < 1.5
     # the controller tracked the fixture pose the lab measured, and nothing touched yet
     assert t.column("contact.peak_force").to_numpy()[-1] == 0.0
+
+
+# latency per arm (s) -> the predictor's leads: latency + one RTDE period + one 2 ms mapping step (devices.json)
+def _latency_sets(latency: float) -> list[str]:
+    return [f"ur5e.latency_s={latency}", f"ur10.latency_s={latency}", f"lab.lead_ur5e={latency + 0.004}",
+            f"lab.lead_ur10={latency + 0.010}"]
+
+
+CASES = {
+    "zero": _latency_sets(0.0),
+    "8ms_compensated": _latency_sets(0.008),
+    "8ms_raw": _latency_sets(0.008) + ["lab.predictor=false", "lab.passivity=false"],
+}
+
+
+@pytest.fixture(scope="module")
+def hil_runs(tmp_path_factory):
+    """The three whole HIL captures, two at a time (each ~20-50 s of wall time)."""
+    base = tmp_path_factory.mktemp("hil")
+
+    def run(name):
+        out = base / name
+        cmd = [sys.executable, "-m", "master.cli", "run", str(ROOT / "master" / "scripts" / "capture_hil.py"),
+               "--out", str(out), "--quiet"] + [a for x in CASES[name] for a in ("--set", x)]
+        r = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=900,
+                           env={**os.environ, "PYTHONPATH": str(ROOT)})
+        assert r.returncode == 0, r.stdout + r.stderr
+        return name, json.loads((out / "summary.json").read_text())
+
+    with ThreadPoolExecutor(2) as pool:
+        return dict(pool.map(run, ["8ms_compensated", "zero", "8ms_raw"]))
+
+
+def test_zero_latency_capture_reproduces_the_relative_pose(hil_runs):
+    s = hil_runs["zero"]
+    assert s["latency_ms"] == {"ur5e": 0.0, "ur10": 0.0}
+    assert s["captured"] and s["phase_final"] == "done", s["abort_reason"]
+    assert s["rel_pose_err_mm_rms"] < 1.0 and s["rel_pose_err_deg_rms"] < 0.1   # in contact range (issue 5)
+    assert s["workspace_violations"] == 0 and s["protective_stops"] == 0 and not s["hexe_overload"]
+    assert s["peak_force_N"] < 220.0 and s["peak_torque_Nm"] < 10.0
+    assert abs(s["energy_injected_J"]) < 1e-3
+
+
+def test_8ms_latency_captures_with_the_compensation_and_injects_less_than_without(hil_runs):
+    on, off = hil_runs["8ms_compensated"], hil_runs["8ms_raw"]
+    assert on["latency_ms"] == off["latency_ms"] == {"ur5e": 8.0, "ur10": 8.0}
+    assert on["captured"] and on["phase_final"] == "done", on["abort_reason"]
+    assert on["rel_pose_err_mm_rms"] < 1.0 and on["rel_pose_err_deg_rms"] < 0.1
+    assert on["workspace_violations"] == 0 and on["protective_stops"] == 0 and not on["hexe_overload"]
+    # the raw loop: the delay injects energy into the grasp until the mock-up leaves the fingers
+    assert off["energy_injected_J"] > 0.05 and off["phase_final"] == "abort"
+    assert abs(on["energy_injected_J"]) < 1e-3 and on["energy_injected_J"] < 0.02 * off["energy_injected_J"]
+    assert on["energy_pc_J"] > 0.0 and off["energy_pc_J"] == 0.0
+    for s in (on, off):
+        assert all(c >= 0.0 for c in s["cor"])
