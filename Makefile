@@ -24,7 +24,7 @@ demo: fmus
 	$(BIN)/hils twin replay runs/demo-capture -o runs/demo-capture/replay.rrd
 	@echo "== capture summary (runs/demo-capture/summary.json)"
 	@$(BIN)/python -c "import json; s = json.load(open('runs/demo-capture/summary.json')); [print(f'  {k}: {s[k]}') for k in ('captured', 'phase_final', 't_capture_s', 'grasp_pos_err_mm', 'grasp_att_err_deg', 'peak_force_N', 'peak_torque_Nm', 'base_att_excursion_deg', 'residual_rate_deg_s', 'mpc_solve_ms_p50', 'mpc_solve_ms_p99', 'sim_time_s', 'wall_time_s', 'rtf')]"
-	@echo "== the capture with the lab in the loop (not yet stable after the grasp: it ends in a safe abort, see README)"
+	@echo "== the capture with the lab in the loop: UR5e on the rail, UR10 with the mock-up, Hex-E, delay compensation on"
 	$(BIN)/hils run master/scripts/capture_hil.py --out runs/demo-capture-hil
 	@echo "== collision preview of its lab commands (exit 1 = not clear; the findings are the output)"
 	-$(BIN)/hils twin preview runs/demo-capture-hil
