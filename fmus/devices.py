@@ -60,6 +60,7 @@ class _ArmAdapter(ModelAdapter):
     def initialize(self, t0: float, u: Values, y: Values) -> None:
         self.state = arm_model.initial_state(self.model, float(t0))
         _write(y, arm_model.arm_outputs(self.model, self.state, *self._rail(u)))
+        y["command_delay"][0] = self.model.latency_s + 1.0 / self.model.servo.rate_hz
 
     def step(self, t: float, h: float, u: Values, y: Values) -> None:
         arm_model.advance_arm(self.model, self.state, float(t), float(h), u["q_cmd"], bool(u["unlock"][0]))
@@ -219,7 +220,8 @@ class LabMappingAdapter(ModelAdapter):
 
     def _map(self, h: float, u: Values, y: Values) -> None:
         r = sim_to_lab(self.model, self.state, h, u["p_B_E"], u["quat_B_E"], u["p_H_B"], u["quat_H_B"], u["p_H_G"],
-                       u["quat_H_G"], _scalar(u, "rail_s_meas"))
+                       u["quat_H_G"], _scalar(u, "rail_s_meas"),
+                       (_scalar(u, "ur5e_command_delay"), _scalar(u, "ur10_command_delay")))
         m = lab_to_sim(self.model, self.state, u["q_ur5e_meas"], u["q_ur10_meas"], _scalar(u, "rail_s_meas"),
                        u["wrench_tcp_comp"], u["p_B_E"], u["quat_B_E"], u["p_H_B"], u["quat_H_B"], u["p_H_G"],
                        u["quat_H_G"], h, bool(u["grasp_detected"][0]))

@@ -68,10 +68,10 @@ LAB_MAPPING = Component(
         _s("torque_deadband", 1, "measured contact torques below this are not passed to the simulation"),
         _s("predictor", 1, "delay compensation: lead the arms' targets by their delays, solve the UR5e for the measured "
                            "carriage (models/hil_coupling.py)", "Boolean"),
-        _s("lead_ur5e", 1, "predictor: how far ahead the UR5e targets go (its latency + one RTDE period + one mapping "
-                           "step)"),
-        _s("lead_ur10", 1, "predictor: how far ahead the UR10 targets go (its latency + one RTDE period + one mapping "
-                           "step)"),
+        _s("lead_ur5e", 1, "predictor: how far ahead the UR5e targets go; < 0: the arm's command_delay input + one "
+                           "mapping step"),
+        _s("lead_ur10", 1, "predictor: how far ahead the UR10 targets go; < 0: the arm's command_delay input + one "
+                           "mapping step"),
         _s("passivity", 1, "delay compensation: two-port passivity controller on the wrench sent to the simulation",
            "Boolean"),
         _s("pc_damping_max", 1, "passivity controller: largest translational damping it may add"),
@@ -106,6 +106,12 @@ LAB_MAPPING = Component(
         real("q_ur5e_meas", "input", 6, "rad", description="measured UR5e joints (UR5e.q)"),
         real("q_ur10_meas", "input", 6, "rad", description="measured UR10 joints (UR10.q)"),
         real("rail_s_meas", "input", 1, "m", description="measured rail position (Rail.s_encoder)"),
+        real("ur5e_command_delay", "input", 1, "s", start=0.004,
+             description="UR5e.command_delay (latency + one RTDE period): the predictor's lead when lead_ur5e < 0",
+             source="devices.json ur5e latency_s 2 ms + 2 ms at 500 Hz"),
+        real("ur10_command_delay", "input", 1, "s", start=0.016,
+             description="UR10.command_delay (latency + one RTDE period): the predictor's lead when lead_ur10 < 0",
+             source="devices.json ur10 latency_s 8 ms + 8 ms at 125 Hz"),
         Port("grasp_detected", "input", "Boolean", description="the lab RG2 holds the mock-up (RG2.grasp_detected): "
              "while it does, the whole measured wrench goes to the simulation (no deadband)"),
         real("wrench_tcp_comp", "input", 6, "N, N m", "E",

@@ -88,6 +88,9 @@ def ur_arm_component(arm: str) -> Component:
                                                              "2 command faster than dq_max (rate-limited), 4 joint "
                                                              "headed into its range end faster than it could stop"),
         Port("limited", "output", "Boolean", description="the tracking ran at an acceleration or speed limit this step"),
+        real("command_delay", "output", 1, "s", description="how late the arm follows a command stream at constant "
+             "speed: latency_s + one RTDE period (servoJ interpolates over one period); for the lab mapping's "
+             "predictor"),
     ]
     return Component(
         name=name,

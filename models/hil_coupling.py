@@ -17,7 +17,8 @@ from models.params import InvalidParameter
 # more energy than it took (impacts come out too hard, a grasp rings up).
 #
 # Predictor. A servoJ axis with the speed feed-forward (models/devices/servo.py) follows a command stream sampled at
-# a constant speed exactly, one latency plus one command period late. So each arm is commanded lead_* seconds ahead:
+# a constant speed exactly, one latency plus one command period late (the arm's command_delay output), and the
+# master adds one mapping step. So each arm is commanded lead_* seconds ahead (lead_* < 0: that sum, automatically):
 # q_cmd = q + lead dq/dt, dq/dt from the last two mapped targets. The UR5e's joints are solved for the carriage
 # where it will be when they take effect (measured rail position + lead_ur5e times its measured speed), not where
 # it was commanded: the arm absorbs the rail's servo lag.
@@ -44,8 +45,8 @@ PARAMS = ("predictor", "lead_ur5e", "lead_ur10", "passivity", "pc_damping_max", 
 @dataclass(frozen=True)
 class CouplingParams:
     predictor: bool
-    lead_ur5e: float          # s
-    lead_ur10: float          # s
+    lead_ur5e: float          # s; < 0: the arm's command delay + one mapping step
+    lead_ur10: float          # s; < 0: likewise
     passivity: bool
     pc_damping_max: float     # N s/m
     pc_rot_damping_max: float  # N m s/rad
@@ -55,7 +56,7 @@ def make_coupling(p: Mapping[str, Any]) -> CouplingParams:
     vals = {}
     for name in ("lead_ur5e", "lead_ur10", "pc_damping_max", "pc_rot_damping_max"):
         v = float(np.asarray(p[name], float).reshape(-1)[0])
-        if not math.isfinite(v) or v < 0.0:
+        if not math.isfinite(v) or (v < 0.0 and not name.startswith("lead")):
             raise InvalidParameter(name, f"must be >= 0, got {p[name]!r}")
         vals[name] = v
     for name in ("predictor", "passivity"):
@@ -94,6 +95,12 @@ class CouplingState:
 
 # ------------------------------------------------------------------------------------------------- predictor
 
+def lead_time(lead_param: float, command_delay: float, h: float) -> float:
+    """The lead of one arm: the parameter, or (when it is < 0) the arm's command delay plus one mapping step h (the
+    master hands a mapping output to the arm one step later)."""
+    return lead_param if lead_param >= 0.0 else max(0.0, float(command_delay)) + h
+
+
 def lead(q: list, q_prev: list | None, h: float, tau: float) -> list:
     """q + tau dq/dt with dq/dt = (q - q_prev) / h (q itself when there is no previous target or tau = 0)."""
     if q_prev is None or tau == 0.0 or h <= 0.0:
@@ -102,13 +109,13 @@ def lead(q: list, q_prev: list | None, h: float, tau: float) -> list:
     return [a + c * (a - b) for a, b in zip(q, q_prev)]
 
 
-def rail_for_ur5e(p: CouplingParams, st: CouplingState, s_meas: float, h: float) -> float:
-    """Where the carriage will be when the UR5e's next targets take effect: s_meas + lead_ur5e ds/dt."""
+def rail_for_ur5e(lead_s: float, st: CouplingState, s_meas: float, h: float) -> float:
+    """Where the carriage will be when the UR5e's next targets take effect: s_meas + lead_s ds/dt."""
     s_prev = st.s_meas_prev
     st.s_meas_prev = float(s_meas)
     if s_prev is None or h <= 0.0:
         return float(s_meas)
-    return float(s_meas + p.lead_ur5e * (s_meas - s_prev) / h)
+    return float(s_meas + lead_s * (s_meas - s_prev) / h)
 
 
 # ------------------------------------------------------------------------------------------------- passivity

@@ -7,8 +7,8 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from models.hil_coupling import (CouplingParams, CouplingState, impact_step, lead, make_coupling, passivity_step,
-                                 rail_for_ur5e)
+from models.hil_coupling import (CouplingParams, CouplingState, impact_step, lead, lead_time, make_coupling,
+                                 passivity_step, rail_for_ur5e)
 from models.params import InvalidParameter, load_parameter_set, positive, real_vector, unit_quaternion, values
 from models.rigid_body import cross, quaternion_to_rotation, rotation_to_quaternion
 from models.target import load_fixtures
@@ -330,14 +330,15 @@ class SimToLab:
 
 
 def sim_to_lab(model: LabMappingModel, state: LabMappingState, h: float, p_B_E, quat_B_E, p_H_B, quat_H_B,
-               p_H_G, quat_H_G, rail_s_meas: float | None = None) -> SimToLab:
+               p_H_G, quat_H_G, rail_s_meas: float | None = None,
+               command_delay: tuple[float, float] = (0.0, 0.0)) -> SimToLab:
     """Rail and joint targets reproducing the simulated E -> G relative pose; updates `state` (the commands).
     With the coupling's predictor on, the UR5e is solved for the measured carriage (rail_s_meas, predicted) and the
     joint targets go out lead_* ahead (models/hil_coupling.py)."""
     cp, cs = model.coupling, state.coupling
     s_pred = None
     if rail_s_meas is not None and math.isfinite(float(rail_s_meas)):
-        s_pred = rail_for_ur5e(cp, cs, float(rail_s_meas), h)
+        s_pred = rail_for_ur5e(lead_time(cp.lead_ur5e, command_delay[0], h), cs, float(rail_s_meas), h)
     q5_prev, q10_prev, started = list(state.q5), list(state.q10), state.started
     T_B_E = _pose_of(p_B_E, quat_B_E, "quat_B_E")
     T_H_B = _pose_of(p_H_B, quat_H_B, "quat_H_B")
@@ -397,10 +398,10 @@ def sim_to_lab(model: LabMappingModel, state: LabMappingState, h: float, p_B_E, 
     out5, out10 = list(q5), list(q10)
     if cp.predictor and started and cs.q5_prev is not None:
         # lead each arm by its delay, within the same speed margin as the targets (the lead is no violation)
-        out5, _ = _rate_limit(lead(q5, q5_prev, h, cp.lead_ur5e), cs.q5_prev, model.ur5e.dq_max, h,
-                              model.speed_margin)
-        out10, _ = _rate_limit(lead(q10, q10_prev, h, cp.lead_ur10), cs.q10_prev, model.ur10.dq_max, h,
-                               model.speed_margin)
+        out5, _ = _rate_limit(lead(q5, q5_prev, h, lead_time(cp.lead_ur5e, command_delay[0], h)), cs.q5_prev,
+                              model.ur5e.dq_max, h, model.speed_margin)
+        out10, _ = _rate_limit(lead(q10, q10_prev, h, lead_time(cp.lead_ur10, command_delay[1], h)), cs.q10_prev,
+                               model.ur10.dq_max, h, model.speed_margin)
     cs.q5_prev, cs.q10_prev = out5, out10
     code = NONE
     for c in (UR5E, UR10, RAIL):

@@ -16,7 +16,8 @@ The experiment plan, top to bottom:
    beside, recorded for the twin.
 
 Run with `hils run master/scripts/capture_hil.py`; latency per arm with `--set ur5e.latency_s=0.008 --set
-ur10.latency_s=0.008`; the mapping's predictor with `--set lab.lead_s=...` (see LabMapping).
+ur10.latency_s=0.008` (the predictor follows it through the arms' command_delay); the raw loop with `--set
+lab.predictor=false --set lab.passivity=false`.
 """
 from fmus.build import build
 from master.scripts import capture as space
@@ -98,6 +99,8 @@ def system() -> System:
     c("rg2.grip_force", "contact.grip_force")
     c("rg2.grasp_detected", "contact.grasped")
     c("rg2.grasp_detected", "lab.grasp_detected")
+    c("ur5e.command_delay", "lab.ur5e_command_delay")   # the predictor leads each arm by its own delay
+    c("ur10.command_delay", "lab.ur10_command_delay")
     c("contact.object_width", "rg2.object_width")
     c("contact.wrench_E", "hexe.wrench_contact_L")
     for port in ("quat_L_flange", "v_L_flange", "a_L_flange"):

@@ -39,10 +39,9 @@ def test_lab_follows_the_simulation_through_the_reach(tmp_path):
     assert t.column("contact.peak_force").to_numpy()[-1] == 0.0
 
 
-# latency per arm (s) -> the predictor's leads: latency + one RTDE period + one 2 ms mapping step (devices.json)
+# latency per arm (s); the predictor's leads follow through the arms' command_delay outputs
 def _latency_sets(latency: float) -> list[str]:
-    return [f"ur5e.latency_s={latency}", f"ur10.latency_s={latency}", f"lab.lead_ur5e={latency + 0.004}",
-            f"lab.lead_ur10={latency + 0.010}"]
+    return [f"ur5e.latency_s={latency}", f"ur10.latency_s={latency}"]
 
 
 CASES = {
