@@ -27,9 +27,16 @@ class ModelAdapter:
       adapter.initialize(t0, u, y)   # compute the outputs at t0 from the initial state and inputs
       adapter.step(t, h, u, y)       # advance from t to t+h with inputs u held, write outputs at t+h
       adapter.get_state() / adapter.set_state(s)   # JSON-able snapshot of everything that evolves
+
+    Outputs on demand: an adapter may name groups of output ports in `lazy` (group -> port names) that cost more than
+    a master reads at every step. Called directly, initialize and step write every output as usual; the FMU shell
+    sets `defer_lazy`, and then they leave the lazy groups alone and the shell calls `update_lazy(group, y)` when a
+    master first reads one of the group's variables after a step (the same numbers, computed from the same state).
     """
 
     component: ClassVar[Component]
+    lazy: ClassVar[dict[str, tuple[str, ...]]] = {}
+    defer_lazy: bool = False
 
     def __init__(self, params: dict[str, Any]):
         self.params = params
@@ -38,6 +45,10 @@ class ModelAdapter:
         raise NotImplementedError
 
     def step(self, t: float, h: float, u: Values, y: Values) -> None:
+        raise NotImplementedError
+
+    def update_lazy(self, group: str, y: Values) -> None:
+        """Write the outputs of lazy group `group` for the current state (only adapters that declare `lazy`)."""
         raise NotImplementedError
 
     def get_state(self) -> Any:

@@ -56,13 +56,21 @@ def _pinned(names) -> str:
 
 
 def _stage(tmp: Path) -> list[Path]:
-    """A clean copy of the project packages the FMU carries in resources/ (no build output, no caches)."""
+    """A clean copy of the project packages the FMU carries in resources/ (no build output, no caches), with the
+    chaser's compiled RK4 step (models.chaser_native, compiled here once per source version when gcc is there) in
+    every FMU: in one process the models package is imported from whichever FMU came first, so a run never compiles."""
     out = []
     for pkg in _PACKAGES:
         dst = tmp / "project" / pkg
         shutil.copytree(ROOT / pkg, dst, ignore=shutil.ignore_patterns("__pycache__", "*.pyc", "dist", "build.py",
-                                                                      "check.py"))
+                                                                      "check.py", "_native"))
         out.append(dst)
+    from models import chaser_native
+
+    lib = chaser_native.library_path() or chaser_native.compile_library()
+    if lib is not None:
+        (tmp / "project" / "models" / "_native").mkdir()
+        shutil.copyfile(lib, tmp / "project" / "models" / "_native" / lib.name)
     return out
 
 
@@ -70,7 +78,8 @@ def _source_hash(name: str) -> str:
     h = hashlib.sha256(name.encode())
     for pkg in _PACKAGES:
         for f in sorted((ROOT / pkg).rglob("*")):
-            if f.is_file() and "__pycache__" not in f.parts and "dist" not in f.relative_to(ROOT).parts:
+            if (f.is_file() and "__pycache__" not in f.parts and "dist" not in f.relative_to(ROOT).parts
+                    and "_native" not in f.parts):
                 h.update(str(f.relative_to(ROOT)).encode())
                 h.update(f.read_bytes())
     import pythonfmu

@@ -53,8 +53,23 @@ def make_slave_class(adapter_cls: type[ModelAdapter]) -> type[Fmi2Slave]:
                         self._index[p.type][vr] = offset[p.type] - p.size + i
             self._inputs = self._io("input")
             self._outputs = self._io("output")
+            # outputs on demand (ModelAdapter.lazy): flat slot -> group number (-1: written by every step)
+            self._lazy_names = tuple(adapter_cls.lazy)
+            lazy_port = {n: g for g, name in enumerate(self._lazy_names) for n in adapter_cls.lazy[name]}
+            self._group_of = {t: np.full(self._flat[t].size, -1, dtype=np.intp) for t in _DTYPE}
+            self._lazy_real: list[list[Port]] = [[] for _ in self._lazy_names]
+            for p in comp.outputs:
+                if p.name in lazy_port and p.type != "String":
+                    i0 = int(self._index[p.type][self._vr0[p.name]])
+                    self._group_of[p.type][i0:i0 + p.size] = lazy_port[p.name]
+                    if p.type == "Real":
+                        self._lazy_real[lazy_port[p.name]].append(p)
+            # each lazy group's Real slots, for the quick finiteness check (0 * x is 0 for every finite x)
+            self._lazy_slots = [np.flatnonzero(self._group_of["Real"] == g) for g in range(len(self._lazy_names))]
+            self._dirty: set[int] = set()  # lazy groups not yet computed for the current state
             self._out_real = np.concatenate([np.arange(p.size) + int(self._index["Real"][self._vr0[p.name]])
-                                             for p in comp.outputs if p.type == "Real"] or [np.zeros(0, np.intp)])
+                                             for p in comp.outputs if p.type == "Real" and p.name not in lazy_port]
+                                            or [np.zeros(0, np.intp)])
             # the Real outputs as one view when they are contiguous in the flat array (they are: ports in order),
             # and zeros to dot them with: 0 * x is 0 for every finite x and NaN for NaN and inf (the quick check)
             o = self._out_real
@@ -95,45 +110,69 @@ def make_slave_class(adapter_cls: type[ModelAdapter]) -> type[Fmi2Slave]:
             return var.value_reference
 
         # ------------------------------------------------------------------ vectorised get/set (one numpy op per call)
-        def _where(self, kind: str, vrs):
-            """Flat indices of the value references vrs: a cached index array, or a slice for a contiguous run."""
+        def _lookup(self, kind: str, vrs):
+            """(flat indices, lazy groups) of the value references vrs: a cached index array, or a slice for a
+            contiguous run, and the numbers of the lazy output groups among them."""
             key = tuple(vrs)
             cache = self._vr_cache[kind]
-            where = cache.get(key)
-            if where is None:
+            hit = cache.get(key)
+            if hit is None:
                 idx = self._index[kind][list(key)]
                 if idx.size and np.array_equal(idx, np.arange(idx[0], idx[0] + idx.size)):
                     where = slice(int(idx[0]), int(idx[0]) + idx.size)
                 else:
                     where = idx
+                groups = tuple(int(g) for g in np.unique(self._group_of[kind][idx]) if g >= 0)
                 if len(cache) >= 64:
                     cache.clear()
-                cache[key] = where
-            return where
+                hit = cache[key] = (where, groups)
+            return hit
+
+        def _refresh(self, groups) -> None:
+            """Compute the lazy output groups asked for that are not yet computed for the current state."""
+            for g in groups:
+                if g not in self._dirty or self.adapter is None:
+                    continue
+                self._dirty.discard(g)
+                try:
+                    self.adapter.update_lazy(self._lazy_names[g], self._outputs)
+                except Exception as e:  # a get cannot fail in pythonfmu 0.7: the values stay, the log says why
+                    self.log(f"{comp.name}: computing outputs {self._lazy_names[g]} failed: {e}", Fmi2Status.error)
+                    continue
+                slots = self._lazy_slots[g]
+                if self._flat["Real"][slots].dot(np.zeros(slots.size)) == 0.0:
+                    continue
+                for p in self._lazy_real[g]:
+                    arr = self.values[p.name]
+                    if not np.all(np.isfinite(arr)):  # the master's NaN check stops the run on the value read
+                        bad = p.scalar_names()[int(np.argmin(np.isfinite(arr)))]
+                        self.log(f"{comp.name}: output {bad} is not finite", Fmi2Status.error)
+
+        def _get(self, kind: str, vrs):
+            if self._in_init:
+                self._initialize(quiet=True)
+            where, groups = self._lookup(kind, vrs)
+            if groups and self._dirty:
+                self._refresh(groups)
+            return self._flat[kind][where].tolist()
 
         def get_real(self, vrs):
-            if self._in_init:
-                self._initialize(quiet=True)
-            return self._flat["Real"][self._where("Real", vrs)].tolist()
+            return self._get("Real", vrs)
 
         def get_integer(self, vrs):
-            if self._in_init:
-                self._initialize(quiet=True)
-            return self._flat["Integer"][self._where("Integer", vrs)].tolist()
+            return self._get("Integer", vrs)
 
         def get_boolean(self, vrs):
-            if self._in_init:
-                self._initialize(quiet=True)
-            return self._flat["Boolean"][self._where("Boolean", vrs)].tolist()
+            return self._get("Boolean", vrs)
 
         def set_real(self, vrs, values):
-            self._flat["Real"][self._where("Real", vrs)] = values
+            self._flat["Real"][self._lookup("Real", vrs)[0]] = values
 
         def set_integer(self, vrs, values):
-            self._flat["Integer"][self._where("Integer", vrs)] = values
+            self._flat["Integer"][self._lookup("Integer", vrs)[0]] = values
 
         def set_boolean(self, vrs, values):
-            self._flat["Boolean"][self._where("Boolean", vrs)] = values
+            self._flat["Boolean"][self._lookup("Boolean", vrs)[0]] = values
 
         # ------------------------------------------------------------------ FMI calls
         def setup_experiment(self, start_time: float, stop_time, tolerance):
@@ -178,7 +217,9 @@ def make_slave_class(adapter_cls: type[ModelAdapter]) -> type[Fmi2Slave]:
             try:
                 if self._keys[0] != pk or self.adapter is None:
                     self.adapter = adapter_cls(self._params())
+                    self.adapter.defer_lazy = bool(self._lazy_names)
                 self.adapter.initialize(self.t0, self._inputs, self._outputs)
+                self._dirty = set(range(len(self._lazy_names)))
             except ParameterError as e:
                 self._keys = (None, None)
                 self.adapter = None
@@ -231,6 +272,8 @@ def make_slave_class(adapter_cls: type[ModelAdapter]) -> type[Fmi2Slave]:
             except Exception as e:
                 self.log(f"{comp.name}: step at t={current_time:.9g} s failed: {e}", Fmi2Status.error)
                 return False
+            if self._lazy_names:
+                self._dirty = set(range(len(self._lazy_names)))
             return self._finite(current_time + step_size)
 
         # ------------------------------------------------------------------ state
@@ -249,6 +292,7 @@ def make_slave_class(adapter_cls: type[ModelAdapter]) -> type[Fmi2Slave]:
             self.t0 = state["t0"]
             if self.adapter is not None and state["model"] is not None:
                 self.adapter.set_state(state["model"])
+                self._dirty = set(range(len(self._lazy_names)))
 
     Shell.__name__ = f"{comp.name}Shell"
     return Shell

@@ -81,6 +81,9 @@ class Algorithm:
     """A master algorithm: how slaves exchange values and step. One new file per algorithm implements this."""
 
     name = "abstract"
+    # True where a slave's inputs are gathered only at its own steps from the values read after the step before
+    # (Jacobi): an output then needs reading only before its consumers' steps (master.wiring periods)
+    reads_for_consumers = False
 
     def setup(self, wiring: Wiring, order: list[int], loops: list[LoopBlock]) -> None:
         self.wiring = wiring
@@ -101,7 +104,19 @@ class Algorithm:
                 self.blocks.append(self.ios[i])
                 placed.add(i)
         self.in_loop = in_loop
-        self.period = math.lcm(*[io.multiple for io in self.ios]) if self.ios else 1
+        periods = [io.multiple for io in self.ios]
+        periods += [p for io in self.ios if io.multiple == 1 for p, _c in io.pull_groups if p > 1]
+        self.period = math.lcm(*periods) if periods else 1
+
+    @staticmethod
+    def reads(io: SlaveIO, r: int) -> list:
+        """The output reads of `io` after the base step of residue r (its own step ends there: (r + 1) % m == 0):
+        all of them for a slave with step multiple m > 1, else the groups whose period divides r + 1."""
+        if (r + 1) % io.multiple:
+            return []
+        if io.multiple > 1:
+            return list(io.pull)
+        return [c for p, c in io.pull_groups if p and (r + 1) % p == 0]
 
     def initialize(self, time: float) -> None:
         """Exchange values in initialization mode until every connected input has its upstream value."""

@@ -1,6 +1,7 @@
 """The execution loop: load, check, instantiate, initialize, step at t = start + k*h, observe, and always terminate and free."""
 from __future__ import annotations
 
+import math
 import time as _time
 from dataclasses import dataclass, field
 from typing import Any, Iterable
@@ -124,9 +125,15 @@ class Execution:
                 s.start_time = self.start
             for spec in self.system.components.values():
                 apply_values(slaves[spec.name], spec.parameters)
-            wiring = Wiring(slaves, pairs, self.system.record)
-            for io, spec in zip(wiring.io, self.system.components.values()):
-                io.multiple = int(spec.step_multiple)
+            # what the observers read, and when: the master fetches outputs only where something needs them
+            periods = [int(o.period) for o in self.observers if getattr(o, "period", 1) is not None]
+            watch = {v for o in self.observers for v in getattr(o, "watch", ())}
+            multiples = [int(spec.step_multiple) for spec in self.system.components.values()]
+            wiring = Wiring(slaves, pairs, self.system.record, multiples=multiples, watch=watch,
+                            record_period=math.gcd(*periods) if periods else 0,
+                            by_consumer=self.algorithm.reads_for_consumers)
+            for io, m in zip(wiring.io, multiples):
+                io.multiple = m
             blocks = [LoopBlock([wiring.io[names.index(c)] for c in loop_components(lp)], " -> ".join(lp))
                       for lp in _merge_loops(loops)]
             order = step_order(len(sl), pairs, sl)

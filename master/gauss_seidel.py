@@ -18,10 +18,10 @@ class GaussSeidel(Algorithm):
             for b in self.blocks:
                 if isinstance(b, LoopBlock):
                     if all(r % io.multiple == 0 for io in b.members):
-                        seq.append((None, b, True, True))
+                        seq.append((None, b, True, ()))
                 elif r % b.multiple == 0 or (r + 1) % b.multiple == 0:
                     # steps when r % m == 0; its outputs are read when its own step ends, (r + 1) % m == 0
-                    seq.append((b, None, r % b.multiple == 0, (r + 1) % b.multiple == 0))
+                    seq.append((b, None, r % b.multiple == 0, self.reads(b, r)))
             self._plan.append(seq)
         self._slaves = wiring.slaves
 
@@ -36,6 +36,5 @@ class GaussSeidel(Algorithm):
                 for s in io.send:
                     s()
                 io.step(t, h * io.multiple)
-            if reading:
-                for p in io.pull:
-                    p()
+            for p in reading:
+                p()

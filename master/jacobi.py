@@ -11,6 +11,7 @@ class Jacobi(Algorithm):
     steps. This equals libcosim's fixed-step algorithm whenever one rate of each connection divides the other."""
 
     name = "jacobi"
+    reads_for_consumers = True
 
     def setup(self, wiring, order, loops):
         super().setup(wiring, order, loops)
@@ -22,8 +23,7 @@ class Jacobi(Algorithm):
             sends = [s for io in due for s in io.send]
             steps = [(io, io.multiple) for io in due]
             # a slave's outputs are read when its own step ends (libcosim: transfer when stepCounter % m == 0)
-            pulls = [p for io in self.ios if (r + 1) % io.multiple == 0 and io.index not in self.in_loop
-                     for p in io.pull]
+            pulls = [p for io in self.ios if io.index not in self.in_loop for p in self.reads(io, r)]
             loops = [lb for lb in self.loops if all(r % io.multiple == 0 for io in lb.members)]
             self._plan.append((gathers, sends, steps, pulls, loops))
         self._slaves = wiring.slaves

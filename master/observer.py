@@ -22,7 +22,15 @@ class RunInfo:
 class Observer:
     """Called at start, after every base step (k steps done, t = start + k*h; also k = 0 after initialization),
     and at stop, also after an error (then `error` is set). The execution loop never changes for a new observer.
-    A `sample` that returns True asks the run to end there (a completed run, shorter than its stop time)."""
+    A `sample` that returns True asks the run to end there (a completed run, shorter than its stop time).
+
+    What it reads from the wiring's buffers decides what the master fetches from the FMUs: `period` = the base steps
+    (k % period == 0) at which it reads recorded variables (1: every step, the default; None: it reads none), `watch`
+    = the recorded variables (COMPONENT.VARIABLE) it reads at every step. A recorded output that no connection, no
+    watch and no period needs at a step is not fetched at that step (the buffer keeps its last value)."""
+
+    period: int | None = 1
+    watch: tuple[str, ...] = ()
 
     def start(self, run: RunInfo) -> None:
         pass
@@ -40,6 +48,7 @@ class CallbackObserver(Observer):
     def __init__(self, fn: Callable[[int, float, object], None], every: int = 1):
         self.fn = fn
         self.every = max(1, int(every))
+        self.period = self.every
 
     def start(self, run: RunInfo) -> None:
         self.wiring = run.wiring
@@ -54,8 +63,11 @@ class StopWhen(Observer):
 
     `variable` is COMPONENT.VARIABLE and must be recorded (the default records every output)."""
 
+    period = None  # reads one variable, at every step: its watch
+
     def __init__(self, variable: str, values, hold_s: float = 0.0):
         self.variable, self.values, self.hold_s = variable, {float(v) for v in values}, float(hold_s)
+        self.watch = (variable,)
         self.since: float | None = None
         self.fired_at: float | None = None
 

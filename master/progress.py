@@ -10,6 +10,7 @@ class Progress(Observer):
     """tqdm bar over simulated time, shown only after `delay_s` of wall time and only on a terminal."""
 
     delay_s = 2.0  # assumed: shorter runs finish before a bar would help
+    period = None  # reads no variable
 
     def __init__(self, quiet: bool = False, stream=None):
         self.stream = stream or sys.stderr

@@ -19,6 +19,7 @@ class Recorder(Observer):
     def __init__(self, path: str | Path, decimation: int = 1, flush_rows: int = 5000, strip_component: bool = False):
         self.path = Path(path)
         self.decimation = max(1, int(decimation))
+        self.period = self.decimation  # it reads the recorded variables at these steps only
         self.flush_rows = max(1, int(flush_rows))
         self.strip = strip_component
         self.csv = self.path.suffix.lower() == ".csv"

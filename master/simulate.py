@@ -38,6 +38,8 @@ def system_for(path: str | Path):
 class InputTable(Observer):
     """Feeds unconnected inputs from a CSV file (a `time` column, then one column per input), zero-order hold."""
 
+    period = None  # sets inputs, reads no output
+
     def __init__(self, path: str | Path, component: str | None = None):
         self.path = Path(path)
         self.component = component

@@ -29,7 +29,11 @@ class SlaveIO:
 
     index: int
     name: str
-    pull: list[Callable[[], None]] = field(default_factory=list)
+    pull: list[Callable[[], None]] = field(default_factory=list)  # every output in the buffers
+    # the same calls, each with the period of its outputs: fetched after base step k when (k + 1) % period == 0
+    # (0: only where the algorithm reads everything: initialization, loops); a slave with step multiple m > 1 is
+    # read in full at the end of each of its steps
+    pull_groups: list[tuple[int, Callable[[], None]]] = field(default_factory=list)
     gather: list[Callable[[], None]] = field(default_factory=list)
     send: list[Callable[[], None]] = field(default_factory=list)
     inputs: list[np.ndarray] = field(default_factory=list)  # gathered input arrays (for loop residuals)
@@ -97,9 +101,16 @@ def resolve_connections(system: System, slaves: dict[str, Slave]) -> list[tuple[
 
 
 class Wiring:
-    """Global output buffers (one per value kind), each slave's outputs a contiguous slice; inputs gathered from them."""
+    """Global output buffers (one per value kind), each slave's outputs a contiguous slice; inputs gathered from them.
 
-    def __init__(self, slaves: dict[str, Slave], pairs: list[tuple[Scalar, Scalar]], record: list[str]):
+    Each output has a period, the base steps after which it is needed: the gcd of its consumers' step multiples
+    (`by_consumer`, for an algorithm that reads inputs at the consumer's own steps) or 1, combined with
+    `record_period` where it is recorded (the observers' reading period; 0: no observer reads recorded values) and 1
+    where an observer watches it. A slave's outputs of one kind and one period are contiguous and fetched in one
+    call. Without `multiples` every period is 1 (everything read after every step)."""
+
+    def __init__(self, slaves: dict[str, Slave], pairs: list[tuple[Scalar, Scalar]], record: list[str],
+                 multiples: list[int] | None = None, watch=(), record_period: int = 1, by_consumer: bool = False):
         self.slaves = list(slaves.values())
         self.names = list(slaves)
         self.pairs = pairs
@@ -111,10 +122,26 @@ class Wiring:
                 seen.add((src.slave, src.name))
                 connected[src.slave].append(src)
         recorded = self._select(record)
+        self.period: dict[tuple[int, str], int] = {}
+        if multiples is None:
+            self.period = {(sc.slave, sc.name): 1 for sc in [s for s, _d in pairs] + recorded}
+        else:
+            watch = set(watch)
+            for src, dst in pairs:
+                need = int(multiples[dst.slave]) if by_consumer else 1
+                key = (src.slave, src.name)
+                self.period[key] = math.gcd(self.period.get(key, 0), need)
+            for r in recorded:
+                key = (r.slave, r.name)
+                need = 1 if f"{self.names[r.slave]}.{r.name}" in watch else int(record_period)
+                self.period[key] = math.gcd(self.period.get(key, 0), need)
         per_slave: list[list[Scalar]] = []
         for i, s in enumerate(self.slaves):
             extra = [r for r in recorded if r.slave == i and (i, r.name) not in seen]
-            per_slave.append(connected[i] + extra)
+            outs = connected[i] + extra
+            # grouped by period (stable: connected first within a period), so that each group is one contiguous run
+            order = sorted({self.period[(i, sc.name)] for sc in outs}, key=lambda p: (p == 0, p))
+            per_slave.append([sc for p in order for sc in outs if self.period[(i, sc.name)] == p])
         self.recorded = recorded
         # layout per kind
         self.slot: dict[tuple[int, str], tuple[str, int]] = {}
@@ -149,16 +176,18 @@ class Wiring:
     def _slave_io(self, i: int, outs: list[Scalar]) -> SlaveIO:
         s = self.slaves[i]
         io = SlaveIO(i, self.names[i])
-        by_kind: dict[str, list[Scalar]] = {}
+        by_kind: dict[tuple[str, int], list[Scalar]] = {}
         for sc in outs:
-            by_kind.setdefault(sc.kind, []).append(sc)
-        for k, scs in by_kind.items():
+            by_kind.setdefault((sc.kind, self.period[(i, sc.name)]), []).append(sc)
+        for (k, period), scs in by_kind.items():
             first = self.slot[(i, scs[0].name)][1]
             if k == "str":
-                io.pull.append(self._string_pull(s, scs, first))
-                continue
-            view = self.buf[k][first:first + len(scs)]
-            io.pull.append(s.reader(k, [x.vr for x in scs], view, s.vars[scs[0].name]))
+                call = self._string_pull(s, scs, first)
+            else:
+                view = self.buf[k][first:first + len(scs)]
+                call = s.reader(k, [x.vr for x in scs], view, s.vars[scs[0].name])
+            io.pull.append(call)
+            io.pull_groups.append((period, call))
         ins: dict[str, list[tuple[Scalar, Scalar]]] = {}
         for src, dst in self.pairs:
             if dst.slave == i:

@@ -9,6 +9,7 @@ import numpy as np
 import pinocchio as pin
 
 from models.chaser_model import MODES, ChaserModel, ChaserParams, build_model, load_params  # noqa: F401 (re-export)
+from models.chaser_native import compiled_step, usable
 
 # Layout of q (nq = 16) and v (nv = 15), pinocchio order:
 #   q = [p_H_B (3), quat_H_B (4, scalar-last), wheel angles (3), arm joints (6)]
@@ -19,13 +20,15 @@ LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 
 class ChaserData:
-    """Mutable workspace: pinocchio Data plus the external-force buffer."""
+    """Mutable workspace: pinocchio Data plus the external-force buffer and the compiled step (models.chaser_native)."""
 
     def __init__(self, cm: ChaserModel):
         self.pin = cm.pin_model.createData()
         self.fext = pin.StdVec_Force()
         for _ in range(cm.pin_model.njoints):
             self.fext.append(pin.Force.Zero())
+        self.native = None      # CompiledStep for native_for, made on the first simulate()
+        self.native_for = None  # the ChaserModel it was made for (its numbers are in the step's parameters)
 
 
 def create_data(cm: ChaserModel) -> ChaserData:
@@ -186,6 +189,9 @@ def simulate(cm: ChaserModel, data: ChaserData, q: np.ndarray, v: np.ndarray, t:
              dt: float | None = None, work: list | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Advance (q, v) over `duration` with fixed internal steps of at most dt (default dt_internal).
 
+    Each internal step is step()'s RK4, run by its compiled form (models.chaser_native) where that covers it (no
+    locked joints, base rotation per step within its series bound): the same equations, equal to round-off.
+
     The inputs may be arrays (held) or callables of time (sampled at the start of each internal step). If `work` is
     a one-element list, the actuators' work over the interval (wheel and arm motors, thrusters in mode 2: the
     applied generalized force times the velocity, trapezoidal per internal step) is added to work[0].
@@ -195,14 +201,25 @@ def simulate(cm: ChaserModel, data: ChaserData, q: np.ndarray, v: np.ndarray, t:
     h = duration / n
     locked = _locked_dofs(cm, mode, lock_arm)
     ev = (lambda u, s: u(s) if callable(u) else u)
+    native = _native(cm, data) if not locked else None
     for i in range(n):
         s = t + i * h
         tau = _generalized_forces_floats(cm, v, mode, ev(tau_arm, s), ev(tau_rw, s), ev(wrench_base_B, s))
-        q_new, v_new = step(cm, data, q, v, h, tau, ev(wrench_E_H, s), locked)
+        if native is not None and usable(locked, v, h):  # the same RK4 step, compiled (models.chaser_native)
+            q_new, v_new = native.step(q, v, tau, ev(wrench_E_H, s), h)
+        else:
+            q_new, v_new = step(cm, data, q, v, h, tau, ev(wrench_E_H, s), locked)
         if work is not None:
             work[0] += 0.5 * h * float(tau @ (v + v_new))
         q, v = q_new, v_new
     return q, v
+
+
+def _native(cm: ChaserModel, data: ChaserData):
+    """The compiled RK4 step for cm (made once per workspace), or None: then step() runs."""
+    if data.native_for is not cm:
+        data.native, data.native_for = compiled_step(cm), cm
+    return data.native
 
 
 def _locked_dofs(cm: ChaserModel, mode: int, lock_arm: bool) -> tuple:
@@ -319,22 +336,26 @@ def observe(cm: ChaserModel, data: ChaserData, q: np.ndarray, v: np.ndarray) -> 
 
 def observe_into(cm: ChaserModel, data: ChaserData, q: np.ndarray, v: np.ndarray, y) -> None:
     """observe() written in place: y[name] is an array of each ChaserOutputs field's size (an FMU's output ports)."""
+    observe_kinematics_into(cm, data, q, v, y)
+    observe_momentum_into(cm, data, q, v, y)
+
+
+KINEMATIC_OUTPUTS = ("p_H_B", "quat_H_B", "v_B_H", "q_arm", "dq_arm", "w_rw", "p_H_E", "quat_H_E", "v_E_H", "p_B_E",
+                     "quat_B_E")
+MOMENTUM_OUTPUTS = ("p_H_com", "h_lin_H", "h_ang_H", "gjm", "kinetic_energy")
+
+
+def observe_kinematics_into(cm: ChaserModel, data: ChaserData, q: np.ndarray, v: np.ndarray, y) -> None:
+    """The KINEMATIC_OUTPUTS of observe_into: poses and twists of B and E, joints and wheels (one kinematics pass)."""
     model, d = cm.pin_model, data.pin
     pin.forwardKinematics(model, d, q, v)  # oMi, joint velocities
-    pin.ccrba(model, d, q, v)              # Ag, hg, com[0]
-    pin.computeJointJacobians(model, d)    # from the placements above
-    pin.computeKineticEnergy(model, d)     # from the velocities above
     oME = pin.updateFramePlacement(model, d, cm.frame_E)
-    J = pin.getFrameJacobian(model, d, cm.frame_E, LWA)
-    A = d.Ag
-    x = _solve_base_block(A, cm)
     oMB = d.oMi[cm.base_joint]
     BME = oMB.actInv(oME)
     y["p_H_B"][:] = q[0:3]
     y["quat_H_B"][:] = q[3:7]
     vB = pin.getVelocity(model, d, cm.base_joint, LWA)  # [R v_lin, R v_ang]: velocity of B's origin in H
     vE = pin.getFrameVelocity(model, d, cm.frame_E, LWA)
-    hg = d.hg
     y["v_B_H"][:] = vB.vector
     y["q_arm"][:] = q[cm.q_arm]
     y["dq_arm"][:] = v[cm.v_arm]
@@ -344,6 +365,20 @@ def observe_into(cm: ChaserModel, data: ChaserData, q: np.ndarray, v: np.ndarray
     y["v_E_H"][:] = vE.vector
     y["p_B_E"][:] = BME.translation
     _write_quat(y["quat_B_E"], BME.rotation)
+
+
+def observe_momentum_into(cm: ChaserModel, data: ChaserData, q: np.ndarray, v: np.ndarray, y) -> None:
+    """The MOMENTUM_OUTPUTS of observe_into: system COM, momentum, generalized Jacobian and kinetic energy (the
+    centroidal map and momentum with the COM, joint Jacobians, kinetic energy, from one kinematics pass)."""
+    model, d = cm.pin_model, data.pin
+    pin.forwardKinematics(model, d, q, v)  # oMi, joint velocities
+    pin.ccrba(model, d, q, v)              # Ag, hg, com[0]
+    pin.computeJointJacobians(model, d)    # from the placements above
+    pin.computeKineticEnergy(model, d)     # from the velocities above
+    pin.updateFramePlacement(model, d, cm.frame_E)
+    J = pin.getFrameJacobian(model, d, cm.frame_E, LWA)
+    x = _solve_base_block(d.Ag, cm)
+    hg = d.hg
     y["p_H_com"][:] = d.com[0]
     y["h_lin_H"][:] = hg.linear
     y["h_ang_H"][:] = hg.angular
@@ -382,6 +417,7 @@ _OUTPUT_SIZES = {"p_H_B": 3, "quat_H_B": 4, "v_B_H": 6, "q_arm": 6, "dq_arm": 6,
                  "v_E_H": 6, "p_B_E": 3, "quat_B_E": 4, "p_H_com": 3, "h_lin_H": 3, "h_ang_H": 3, "gjm": 36,
                  "kinetic_energy": 1}
 assert tuple(_OUTPUT_SIZES) == tuple(f.name for f in fields(ChaserOutputs))
+assert set(KINEMATIC_OUTPUTS) | set(MOMENTUM_OUTPUTS) == set(_OUTPUT_SIZES)
 
 
 def arm_torques_for(cm: ChaserModel, data: ChaserData, q: np.ndarray, v: np.ndarray, ddq_arm: np.ndarray,
