@@ -132,6 +132,30 @@ def plot_wrench(a: RunAnalysis, path: Path) -> Path | None:
     return _save(fig, path)
 
 
+def plot_energy(a: RunAnalysis, path: Path) -> Path | None:
+    """The HIL loop's passivity-observer balance (LabMapping): what the lab contact took in, what the simulation
+    gave, their difference (the energy the loop created) and what the passivity controller took out."""
+    cols = {}
+    for port, label in (("energy_lab_in", "lab side: work into the contact"),
+                        ("energy_sim_out", "simulation side: work against the wrench sent"),
+                        ("energy_injected", "injected (lab - simulation)"),
+                        ("energy_pc", "planned by the passivity controller (one step ahead)")):
+        if a.run.find(port, "lab") is None:
+            return None
+        cols[label] = a.run.vector(port, 1, "lab")
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(9, 3.5), dpi=PLOT_DPI)
+    for (label, y), style in zip(cols.items(), ("-", "--", "-", ":")):
+        ax.plot(a.time, 1e3 * y, lw=1.0, ls=style, label=label)
+    ax.set_ylabel("energy (mJ)")
+    ax.set_xlabel("time (s)")
+    ax.set_title("passivity observer of the HIL contact loop")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    _mark_grasp(ax, a)
+    return _save(fig, path)
+
+
 def plot_phase(a: RunAnalysis, path: Path) -> Path | None:
     if a.phase is None:
         return None
@@ -200,6 +224,7 @@ def write_report(a: RunAnalysis, directory: Path | None = None) -> Path:
             ("clearance.png", lambda p: plot_clearance(a.preview, p) if a.preview is not None else None,
              "collision preview: clearance over time"),
             ("wrench.png", lambda p: plot_wrench(a, p), "contact wrench"),
+            ("energy.png", lambda p: plot_energy(a, p), "HIL loop energy balance (passivity observer)"),
             ("phases.png", lambda p: plot_phase(a, p), "controller phases"),
             ("lighting.png", lambda p: plot_lighting(a, p), "lighting")):
         out = fn(d / name)
