@@ -57,20 +57,21 @@ def _pinned(names) -> str:
 
 def _stage(tmp: Path) -> list[Path]:
     """A clean copy of the project packages the FMU carries in resources/ (no build output, no caches), with the
-    chaser's compiled RK4 step (models.chaser_native, compiled here once per source version when gcc is there) in
-    every FMU: in one process the models package is imported from whichever FMU came first, so a run never compiles."""
+    models' compiled steps (models.native, compiled here once per source version when gcc is there) in every FMU: in
+    one process the models package is imported from whichever FMU came first, so a run never compiles."""
     out = []
     for pkg in _PACKAGES:
         dst = tmp / "project" / pkg
         shutil.copytree(ROOT / pkg, dst, ignore=shutil.ignore_patterns("__pycache__", "*.pyc", "dist", "build.py",
                                                                       "check.py", "_native"))
         out.append(dst)
-    from models import chaser_native
+    from models import native
 
-    lib = chaser_native.library_path() or chaser_native.compile_library()
-    if lib is not None:
+    libs = native.compile_all()
+    if libs:
         (tmp / "project" / "models" / "_native").mkdir()
-        shutil.copyfile(lib, tmp / "project" / "models" / "_native" / lib.name)
+        for lib in libs:
+            shutil.copyfile(lib, tmp / "project" / "models" / "_native" / lib.name)
     return out
 
 

@@ -15,8 +15,8 @@ import numpy as np
 
 from fmus.adapter import ModelAdapter, ParameterError, Values
 from interfaces.chaser import CHASER
-from models.chaser import (KINEMATIC_OUTPUTS, MOMENTUM_OUTPUTS, create_data, initial_state_from_params,
-                           observe_kinematics_into, observe_momentum_into, simulate)
+from models.chaser import (KINEMATIC_OUTPUTS, MOMENTUM_OUTPUTS, TCP_OUTPUTS, create_data, initial_state_from_params,
+                           observe_kinematics_into, observe_momentum_into, observe_tcp_into, simulate)
 from models.chaser_model import build_model, load_params
 
 
@@ -31,10 +31,13 @@ def _value(port, value: Any) -> Any:
     return float(a[0]) if port.size == 1 else tuple(a.tolist())
 
 
+_OBSERVE = {"tcp": observe_tcp_into, "kinematics": observe_kinematics_into, "momentum": observe_momentum_into}
+
+
 class ChaserAdapter(ModelAdapter):
     component = CHASER
     # in an FMU these are computed when read: the capture reads the TCP pose at 1 kHz, the rest at 50 and 100 Hz
-    lazy = {"kinematics": KINEMATIC_OUTPUTS, "momentum": MOMENTUM_OUTPUTS}
+    lazy = {"tcp": TCP_OUTPUTS, "kinematics": KINEMATIC_OUTPUTS, "momentum": MOMENTUM_OUTPUTS}
 
     def __init__(self, params: dict[str, Any]):
         super().__init__(params)
@@ -53,13 +56,12 @@ class ChaserAdapter(ModelAdapter):
 
     def _write(self, y: Values) -> None:
         if not self.defer_lazy:
-            self.update_lazy("kinematics", y)
-            self.update_lazy("momentum", y)
+            for group in self.lazy:
+                self.update_lazy(group, y)
         y["actuator_work"][0] = self.work[0]
 
     def update_lazy(self, group: str, y: Values) -> None:
-        (observe_kinematics_into if group == "kinematics" else observe_momentum_into)(self.model, self.data, self.q,
-                                                                                      self.v, y)
+        _OBSERVE[group](self.model, self.data, self.q, self.v, y)
 
     def initialize(self, t0: float, u: Values, y: Values) -> None:
         self.t = float(t0)

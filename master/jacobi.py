@@ -45,6 +45,12 @@ class Jacobi(Algorithm):
         if (self.period == 1 and not loops and all(hasattr(c, "raw") for c in pre + pulls)
                 and all(hasattr(f, "raw") for f, _m in steps)):
             self.step = _generate(pre, steps, pulls)
+            return
+        # multi-rate: an input batch whose values did not change since it was last sent is not sent again (an FMU
+        # keeps the inputs set until they are set again); inputs fed by slower components change only at their steps
+        once: dict[int, object] = {}
+        self._fast = [([_if_changed(c, once) for c in pre], loops, [_if_changed(c, once) for c in sends], steps, pulls)
+                      for pre, loops, sends, steps, pulls in self._fast]
 
     def step(self, k: int, t: float, h: float) -> None:
         pre, loops, sends, steps, pulls = self._fast[k % self.period]
@@ -58,6 +64,25 @@ class Jacobi(Algorithm):
             f(t, h * m)
         for p in pulls:
             p()
+
+
+def _if_changed(call, made: dict):
+    """A send that skips the FMU call when its input array holds the bytes it sent last; other calls unchanged.
+    One wrapper per send (shared by every residue of the plan), so 'last sent' is the last send at any step."""
+    arr = getattr(call, "array", None)
+    if arr is None or not getattr(call, "is_send", False):
+        return call
+    if id(call) in made:
+        return made[id(call)]
+    last = [None]
+
+    def send():
+        now = arr.tobytes()
+        if now != last[0]:
+            call()
+            last[0] = now
+    made[id(call)] = send
+    return send
 
 
 def _generate(pre, steps, pulls):

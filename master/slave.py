@@ -402,6 +402,7 @@ class Slave:
                 if st > 1:
                     fail(direction, st, vrs)
         call.array = array  # keep the buffer alive
+        call.is_send = direction == "Set"
         call.raw = (fn, (comp, vr, n, ptr) if self.version == 2 else (comp, vr, n, ptr, n))  # for generated loops
         call.fail = lambda st: fail(direction, st, vrs)
         return call

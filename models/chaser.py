@@ -336,17 +336,29 @@ def observe(cm: ChaserModel, data: ChaserData, q: np.ndarray, v: np.ndarray) -> 
 
 def observe_into(cm: ChaserModel, data: ChaserData, q: np.ndarray, v: np.ndarray, y) -> None:
     """observe() written in place: y[name] is an array of each ChaserOutputs field's size (an FMU's output ports)."""
+    observe_tcp_into(cm, data, q, v, y)
     observe_kinematics_into(cm, data, q, v, y)
     observe_momentum_into(cm, data, q, v, y)
 
 
-KINEMATIC_OUTPUTS = ("p_H_B", "quat_H_B", "v_B_H", "q_arm", "dq_arm", "w_rw", "p_H_E", "quat_H_E", "v_E_H", "p_B_E",
-                     "quat_B_E")
+TCP_OUTPUTS = ("p_H_E", "quat_H_E", "v_E_H")
+KINEMATIC_OUTPUTS = ("p_H_B", "quat_H_B", "v_B_H", "q_arm", "dq_arm", "w_rw", "p_B_E", "quat_B_E")
 MOMENTUM_OUTPUTS = ("p_H_com", "h_lin_H", "h_ang_H", "gjm", "kinetic_energy")
 
 
+def observe_tcp_into(cm: ChaserModel, data: ChaserData, q: np.ndarray, v: np.ndarray, y) -> None:
+    """The TCP_OUTPUTS of observe_into: pose and twist of E in H (one kinematics pass)."""
+    model, d = cm.pin_model, data.pin
+    pin.forwardKinematics(model, d, q, v)  # oMi, joint velocities
+    oME = pin.updateFramePlacement(model, d, cm.frame_E)
+    vE = pin.getFrameVelocity(model, d, cm.frame_E, LWA)
+    y["p_H_E"][:] = oME.translation
+    _write_quat(y["quat_H_E"], oME.rotation)
+    y["v_E_H"][:] = vE.vector
+
+
 def observe_kinematics_into(cm: ChaserModel, data: ChaserData, q: np.ndarray, v: np.ndarray, y) -> None:
-    """The KINEMATIC_OUTPUTS of observe_into: poses and twists of B and E, joints and wheels (one kinematics pass)."""
+    """The KINEMATIC_OUTPUTS of observe_into: pose and twist of B, E relative to B, joints and wheels."""
     model, d = cm.pin_model, data.pin
     pin.forwardKinematics(model, d, q, v)  # oMi, joint velocities
     oME = pin.updateFramePlacement(model, d, cm.frame_E)
@@ -355,14 +367,10 @@ def observe_kinematics_into(cm: ChaserModel, data: ChaserData, q: np.ndarray, v:
     y["p_H_B"][:] = q[0:3]
     y["quat_H_B"][:] = q[3:7]
     vB = pin.getVelocity(model, d, cm.base_joint, LWA)  # [R v_lin, R v_ang]: velocity of B's origin in H
-    vE = pin.getFrameVelocity(model, d, cm.frame_E, LWA)
     y["v_B_H"][:] = vB.vector
     y["q_arm"][:] = q[cm.q_arm]
     y["dq_arm"][:] = v[cm.v_arm]
     y["w_rw"][:] = v[cm.v_rw]
-    y["p_H_E"][:] = oME.translation
-    _write_quat(y["quat_H_E"], oME.rotation)
-    y["v_E_H"][:] = vE.vector
     y["p_B_E"][:] = BME.translation
     _write_quat(y["quat_B_E"], BME.rotation)
 
@@ -417,7 +425,7 @@ _OUTPUT_SIZES = {"p_H_B": 3, "quat_H_B": 4, "v_B_H": 6, "q_arm": 6, "dq_arm": 6,
                  "v_E_H": 6, "p_B_E": 3, "quat_B_E": 4, "p_H_com": 3, "h_lin_H": 3, "h_ang_H": 3, "gjm": 36,
                  "kinetic_energy": 1}
 assert tuple(_OUTPUT_SIZES) == tuple(f.name for f in fields(ChaserOutputs))
-assert set(KINEMATIC_OUTPUTS) | set(MOMENTUM_OUTPUTS) == set(_OUTPUT_SIZES)
+assert set(TCP_OUTPUTS) | set(KINEMATIC_OUTPUTS) | set(MOMENTUM_OUTPUTS) == set(_OUTPUT_SIZES)
 
 
 def arm_torques_for(cm: ChaserModel, data: ChaserData, q: np.ndarray, v: np.ndarray, ddq_arm: np.ndarray,

@@ -15,19 +15,12 @@ closed forms, and below a rotation angle of SERIES_BELOW rad their Taylor series
 small twist uses its series in ad up to ad^8, exact to < 1e-20 for |omega h| <= MAX_ROTATION_PER_STEP rad. A step
 whose base rotation per step is larger, or a mode with locked joints, is left to models.chaser.step (`usable`).
 
-Where the compiled library comes from: next to this module in `_native/` (an FMU carries it there), else the
-cache directory (HILS_NATIVE_CACHE or ~/.cache/space-hils/native), else it is compiled there with gcc (about 8 s,
-once per source version). Without a compiler (or with HILS_CHASER_NATIVE=0) models.chaser.step runs instead.
+The compiled library comes from models.native (compiled once per source version with gcc, about 8 s; every FMU
+carries it). Without a compiler (or with HILS_NATIVE=0 / HILS_CHASER_NATIVE=0) models.chaser.step runs instead.
 """
 from __future__ import annotations
 
-import ctypes
-import hashlib
 import os
-import shutil
-import subprocess
-import tempfile
-from pathlib import Path
 
 import casadi as ca
 import numpy as np
@@ -39,7 +32,6 @@ _TOPOLOGY = ("JointModelFreeFlyer", "JointModelRX", "JointModelRY", "JointModelR
 _PARENTS = (0, 1, 1, 1, 1, 5, 6, 7, 8, 9)  # parent of joints 1..10
 _PER_JOINT = 9 + 3 + 1 + 3 + 9             # placement R (row-major), p, mass, lever, inertia about the COM (row-major)
 N_PAR = 10 * _PER_JOINT + 3                # + the TCP translation in the last arm joint's frame
-_CFLAGS = ("-O2", "-shared", "-fPIC")      # plain optimisation: no -ffast-math (it would change the arithmetic)
 
 
 def topology(cm) -> tuple:
@@ -332,80 +324,18 @@ def build_function() -> ca.Function:
                        ["q", "v", "tau", "wrench", "h", "par"], ["q_next", "v_next"])
 
 
-# ----------------------------------------------------------------------------------------------- the compiled library
-def source_key() -> str:
-    """Names the compiled library: this file, CasADi's version and the compiler flags."""
-    h = hashlib.sha256(Path(__file__).read_bytes())
-    h.update(ca.__version__.encode())
-    h.update(" ".join(_CFLAGS).encode())
-    return h.hexdigest()[:16]
-
-
-def cache_dir() -> Path:
-    env = os.environ.get("HILS_NATIVE_CACHE")
-    return Path(env) if env else Path(os.path.expanduser("~")) / ".cache" / "space-hils" / "native"
-
-
-def library_path(search_cache: bool = True) -> Path | None:
-    """The compiled library for this source, if one exists (next to this module, else in the cache)."""
-    name = f"{NAME}_{source_key()}.so"
-    for d in (Path(__file__).resolve().parent / "_native", cache_dir() if search_cache else None):
-        if d is not None and (d / name).is_file():
-            return d / name
-    return None
-
-
-def compile_library(dest_dir: Path | None = None) -> Path | None:
-    """Generate the C source and compile it with gcc into dest_dir (default: the cache); None without gcc."""
-    cc = shutil.which(os.environ.get("CC", "gcc"))
-    if cc is None:
-        return None
-    dest_dir = Path(dest_dir) if dest_dir is not None else cache_dir()
-    dest_dir.mkdir(parents=True, exist_ok=True)
-    target = dest_dir / f"{NAME}_{source_key()}.so"
-    if target.is_file():
-        return target
-    with tempfile.TemporaryDirectory(prefix="hils_native_") as td:
-        src = Path(td) / f"{NAME}.c"
-        cg = ca.CodeGenerator(f"{NAME}.c", {"with_header": False, "casadi_int": "long long int"})
-        cg.add(build_function())
-        cg.generate(str(Path(td)) + os.sep)
-        lib = Path(td) / f"{NAME}.so"
-        subprocess.run([cc, *_CFLAGS, "-o", str(lib), str(src), "-lm"], check=True, capture_output=True)
-        partial = dest_dir / f".{target.name}.{os.getpid()}.partial"
-        shutil.copyfile(lib, partial)
-        os.replace(partial, target)  # atomic: parallel builds (tests) see the whole library or none
-    return target
-
-
+# ----------------------------------------------------------------------------------------------- the compiled step
 class CompiledStep:
-    """One chaser RK4 step through the compiled function: `step(q, v, tau, wrench, h)` -> (q_next, v_next).
+    """One chaser RK4 step through the compiled function: `step(q, v, tau, wrench, h)` -> (q_next, v_next)."""
 
-    Bound numpy arrays and one ctypes call with pre-built arguments (about 1 us besides the arithmetic)."""
-
-    def __init__(self, cm, lib: Path):
+    def __init__(self, cm, fn):
         if not supported(cm):
             raise ValueError("chaser_native: the chaser model's topology is not the one the step was written for")
-        self.q, self.v, self.tau = np.zeros(16), np.zeros(15), np.zeros(15)
-        self.wrench, self.h, self.par = np.zeros(6), np.zeros(1), pack_params(cm)
-        self.q_next, self.v_next = np.zeros(16), np.zeros(15)
-        ins = (self.q, self.v, self.tau, self.wrench, self.h, self.par)
-        outs = (self.q_next, self.v_next)
-        self._lib = ctypes.CDLL(str(lib))
-        fn = getattr(self._lib, NAME)
-        fn.restype = ctypes.c_int
-        work = getattr(self._lib, f"{NAME}_work")
-        work.restype = ctypes.c_int
-        sz = [ctypes.c_longlong() for _ in range(4)]
-        work(*(ctypes.byref(x) for x in sz))
-        dp = ctypes.POINTER(ctypes.c_double)
-        self._arg = (dp * max(len(ins), sz[0].value))(*(a.ctypes.data_as(dp) for a in ins))
-        self._res = (dp * max(len(outs), sz[1].value))(*(a.ctypes.data_as(dp) for a in outs))
-        self._iw = (ctypes.c_longlong * max(1, sz[2].value))()
-        self._w = (ctypes.c_double * max(1, sz[3].value))()
-        self._fn, self._args = fn, (self._arg, self._res, self._iw, self._w, ctypes.c_int(0))
-        self._keep = (ins, outs)
-        self.source = str(lib)
+        self._fn = fn
+        self.q, self.v, self.tau, self.wrench, self.h, self.par = fn.inputs
+        self.q_next, self.v_next = fn.outputs
+        self.par[:] = pack_params(cm)
+        self.source = fn.source
 
     def step(self, q, v, tau, wrench, h: float) -> tuple[np.ndarray, np.ndarray]:
         self.q[:], self.v[:], self.tau[:] = q, v, tau
@@ -414,23 +344,19 @@ class CompiledStep:
         else:
             self.wrench[:] = wrench
         self.h[0] = h
-        if self._fn(*self._args) != 0:
-            raise RuntimeError("chaser_native: the generated step failed")
+        self._fn.run()
         return self.q_next.copy(), self.v_next.copy()
 
 
 def compiled_step(cm, compile_if_missing: bool = True) -> CompiledStep | None:
-    """The compiled step for this model, compiling it once if needed; None where it cannot serve (another topology,
-    no compiler, HILS_CHASER_NATIVE=0): the caller then runs models.chaser.step."""
+    """The compiled step for this model (compiled once if needed, models.native); None where it cannot serve (another
+    topology, no compiler, HILS_NATIVE=0 or HILS_CHASER_NATIVE=0): the caller then runs models.chaser.step."""
+    from models import native
+
     if os.environ.get("HILS_CHASER_NATIVE", "1") == "0" or not supported(cm):
         return None
-    lib = library_path()
-    if lib is None and compile_if_missing:
-        try:
-            lib = compile_library()
-        except (OSError, subprocess.CalledProcessError):
-            lib = None
-    return CompiledStep(cm, lib) if lib is not None else None
+    fn = native.load(NAME, __file__, build_function, (16, 15, 15, 6, 1, N_PAR), (16, 15), compile_if_missing)
+    return CompiledStep(cm, fn) if fn is not None else None
 
 
 def usable(mode_locked: tuple, v: np.ndarray, h: float) -> bool:

@@ -12,6 +12,14 @@ def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
 
 
+def cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """np.cross over the last axis (3-vectors or (N, 3) rows) by numpy's own formula (a1 b2 - a2 b1, ...): the same
+    numbers without np.cross's axis handling (~15 us less a call)."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack((a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0), axis=-1)
+
+
 def quaternion_multiply(q: np.ndarray, p: np.ndarray) -> np.ndarray:
     """Hamilton product q (x) p of scalar-last quaternions: quat_A_C = quat_A_B (x) quat_B_C."""
     x1, y1, z1, w1 = q

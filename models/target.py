@@ -1,6 +1,7 @@
 """Tumbling 3U CubeSat target: torque-free-plus-contact rigid-body rotation and CW translation in the Hill frame."""
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 from typing import Any, Mapping
@@ -180,6 +181,14 @@ def _rk4_floats(model: TargetModel, x0: list, dt: float, n: float, f: tuple, t_G
     return out
 
 
+@functools.lru_cache(maxsize=64)
+def _native(model: TargetModel):
+    """The compiled RK4 step for this target (None without a compiler): made once per model."""
+    from models.target_native import compiled_rk4
+
+    return compiled_rk4(model)
+
+
 def propagate_target(model: TargetModel, x: np.ndarray, t: float, h: float, n: float,
                      wrench_G_H: np.ndarray) -> np.ndarray:
     """The state at t + h: ceil(h/dt_internal) equal RK4 steps, n and wrench held; RuntimeError if not finite."""
@@ -189,8 +198,10 @@ def propagate_target(model: TargetModel, x: np.ndarray, t: float, h: float, n: f
     f, t_G = tuple(w[0:3]), tuple(w[3:6])
     xs = np.asarray(x, float).reshape(-1).tolist()
     isfinite = math.isfinite
+    native = _native(model)
     for k in range(steps):
-        xs = _rk4_floats(model, xs, dt, n, f, t_G)
+        # the compiled form of _rk4_floats (models.target_native: the same operations, the same numbers bit for bit)
+        xs = native.step(xs, dt, n, f, t_G) if native is not None else _rk4_floats(model, xs, dt, n, f, t_G)
         if not all(map(isfinite, xs)):
             raise RuntimeError(f"Target: state not finite at t = {t + (k + 1) * dt:.9g} s "
                                f"(n_orbit = {n}, wrench_T = {np.asarray(wrench_G_H).tolist()})")

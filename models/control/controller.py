@@ -6,6 +6,7 @@ the state predicted one period ahead with the command already in force.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field, fields
 from typing import Any, Mapping
 
@@ -23,7 +24,7 @@ from models.control.mpc import ArmMPC, ArmMPCParams, BaseMPC, BaseMPCParams, att
 from models.control.prediction import build_prediction_model, with_payload
 from models.control.qp import IDLE, OK
 from models.params import InvalidParameter, load_parameter_set, positive, values
-from models.rigid_body import quaternion_to_rotation
+from models.rigid_body import cross_rows, quaternion_to_rotation
 
 
 @dataclass(frozen=True)
@@ -176,8 +177,14 @@ class Command:
     rel_rate: float = 0.0
 
 
+def _norm(x) -> float:
+    """np.linalg.norm of a vector, the same numbers (sqrt of x.x) without its dispatch (~1 us less a call)."""
+    x = np.asarray(x)
+    return math.sqrt(x.dot(x))
+
+
 def _unit(q):
-    return quaternion_to_rotation(np.asarray(q, float) / np.linalg.norm(q))
+    return quaternion_to_rotation(np.asarray(q, float) / _norm(q))
 
 
 class CaptureController:
@@ -231,9 +238,9 @@ class CaptureController:
         R_g = R_H_G @ self.R_G_E
         R_E = _unit(m.quat_H_E)
         w_G = m.v_G_H[3:6]
-        v_g = m.v_G_H[0:3] + np.cross(w_G, p_g - m.p_H_G)
-        return (float(np.linalg.norm(m.p_H_E - p_g)), float(np.linalg.norm(pin.log3(R_g.T @ R_E))),
-                float(np.linalg.norm(m.v_E_H[0:3] - v_g)), float(np.linalg.norm(m.v_E_H[3:6] - w_G)))
+        v_g = m.v_G_H[0:3] + cross_rows(w_G, p_g - m.p_H_G)
+        return (float(_norm(m.p_H_E - p_g)), float(_norm(pin.log3(R_g.T @ R_E))),
+                float(_norm(m.v_E_H[0:3] - v_g)), float(_norm(m.v_E_H[3:6] - w_G)))
 
     def _base_layer(self, m, R_H_B, q1, A_L, I_c, ddq_plan) -> tuple[np.ndarray, Any]:
         """Wheel torques that hold R_base_ref against the arm's planned reaction A_L ddq."""
@@ -263,15 +270,15 @@ class CaptureController:
             return self._safe(cmd, m)
 
         # supervisor: checks before the laws
-        F, Tq = np.linalg.norm(m.wrench_E[0:3]), np.linalg.norm(m.wrench_E[3:6])
+        F, Tq = _norm(m.wrench_E[0:3]), _norm(m.wrench_E[3:6])
         if F > p.wrench_force_limit or Tq > p.wrench_torque_limit:
             self._enter(ph.ABORT, t, ph.WRENCH_LIMIT)
             return self._safe(cmd, m)
-        dist = float(np.linalg.norm(m.p_H_G - (m.p_H_B + R_H_B @ self.shoulder_B)))
+        dist = float(_norm(m.p_H_G - (m.p_H_B + R_H_B @ self.shoulder_B)))
         in_reach = p.reach_min <= dist <= p.reach_max
         elapsed = t - self.t_phase
         if self.phase in (ph.APPROACH, ph.REACH):
-            if np.linalg.norm(m.w_T) > p.tumble_rate_max:
+            if _norm(m.w_T) > p.tumble_rate_max:
                 self._enter(ph.ABORT, t, ph.TUMBLE_TOO_FAST)
                 return self._safe(cmd, m)
         if self.phase == ph.APPROACH:
@@ -334,7 +341,7 @@ class CaptureController:
             if self.hold_ref is None:
                 self.hold_ref = m.q_arm.copy()
             u = impedance_accel(q1, dq1, self.hold_ref, p.imp_omega, p.imp_zeta)
-            w_rel = np.linalg.norm(m.v_T_H[3:6] - m.v_B_H[3:6])
+            w_rel = _norm(m.v_T_H[3:6] - m.v_B_H[3:6])
             if elapsed >= p.t_hold and (w_rel < p.hold_rate_tol or elapsed >= 4.0 * p.t_hold):
                 self._enter(ph.STOW, t)
                 self.stow = (m.q_arm.copy(), quintic_duration(m.q_arm, p.q_home, p.stow_speed), t)
@@ -345,8 +352,8 @@ class CaptureController:
             q_r, dq_r, ddq_r = quintic(q_s, p.q_home, dur, t + T - t_s)
             u = pd_accel(q1, dq1, q_r, dq_r, ddq_r, p.stow_omega, p.stow_zeta)
             if self.phase == ph.STOW and t - t_s >= dur:
-                att = np.linalg.norm(attitude_error(self.R_base_ref, R_H_B))
-                w_rel = np.linalg.norm(m.v_T_H[3:6] - m.v_B_H[3:6])
+                att = _norm(attitude_error(self.R_base_ref, R_H_B))
+                w_rel = _norm(m.v_T_H[3:6] - m.v_B_H[3:6])
                 if (np.max(np.abs(m.q_arm - p.q_home)) < p.stow_tol and np.max(np.abs(m.dq_arm)) < p.stow_rate_tol
                         and att < p.base_att_tol and w_rel < p.done_rate_tol):
                     self._enter(ph.DONE, t)
@@ -360,7 +367,7 @@ class CaptureController:
         # the arm torques for the accelerations u through the floating-base dynamics (Coriolis and the coupling with
         # the free base and the wheels included), plus the held target's inertia (the nominal model lacks it)
         R = R_H_B
-        self._q_full[3:7] = m.quat_H_B / np.linalg.norm(m.quat_H_B)
+        self._q_full[3:7] = m.quat_H_B / _norm(m.quat_H_B)
         self._q_full[self.cm.q_arm] = q1
         v = self._v_full
         v[0:3], v[3:6] = R.T @ m.v_B_H[0:3], R.T @ m.v_B_H[3:6]
@@ -392,13 +399,13 @@ class CaptureController:
         p_des = P + np.einsum("kij,j->ki", RG, off)
         R_des = RG @ self.R_G_E
         v_des = V.copy()
-        v_des[:, 0:3] += np.cross(V[:, 3:6], p_des - P)
+        v_des[:, 0:3] += cross_rows(V[:, 3:6], p_des - P)
         p_E_H = m.p_H_com + R_H_B @ (p_E - r_c)
         R_E_H = R_H_B @ R_E
         phi = np.array([pin.log3(R_des[k] @ R_E_H.T) for k in range(N)])
         if self.phase == ph.REACH:
-            e_now = np.linalg.norm(m.p_H_E - (m.p_H_G + R_H_G @ off))
-            a_now = np.linalg.norm(pin.log3((R_H_G @ self.R_G_E).T @ _unit(m.quat_H_E)))
+            e_now = _norm(m.p_H_E - (m.p_H_G + R_H_G @ off))
+            a_now = _norm(pin.log3((R_H_G @ self.R_G_E).T @ _unit(m.quat_H_E)))
             if e_now < p.align_pos_tol and a_now < p.align_att_tol:
                 self.standoff = max(0.0, self.standoff - p.insert_speed * T)
             elif e_now > 2.0 * p.align_pos_tol or a_now > 2.0 * p.align_att_tol:  # misaligned: back out again

@@ -5,6 +5,8 @@ import math
 
 import numpy as np
 
+from models.rigid_body import cross_rows
+
 
 def _euler_rates(I: tuple, w: tuple) -> tuple:
     """Torque-free Euler equations about principal axes: dw/dt = -(w x I w) / I, on floats."""
@@ -63,6 +65,6 @@ def predict_fixture(p_H_T, R_H_T, v_H_T, w_T, R_H_G, p_H_G, I_T, dt: float, N: i
     P = pT + Rk @ r_T
     wH = np.einsum("kij,kj->ki", Rk, ws)
     V = np.empty((N, 6))
-    V[:, 0:3] = np.asarray(v_H_T, float) + np.cross(wH, P - pT)
+    V[:, 0:3] = np.asarray(v_H_T, float) + cross_rows(wH, P - pT)
     V[:, 3:6] = wH
     return P, Rk @ R_T_G, V

@@ -50,6 +50,12 @@ class BaseMPCParams:
     max_iter: int = 200
 
 
+def _kron(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """np.kron of two matrices: every element the one product a_ij b_kl, as np.kron forms it, by broadcasting."""
+    (m, n), (p, q) = a.shape, b.shape
+    return (a[:, None, :, None] * b[None, :, None, :]).reshape(m * p, n * q)
+
+
 def _integrator_maps(N: int, dt: float, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Double integrator over N steps of dt with n channels: q_k - q_0 - k dt v_0 = Sq u, v_k - v_0 = Sv u (k=1..N)."""
     Sq = np.zeros((N * n, N * n))
@@ -110,8 +116,8 @@ class ArmMPC:
         ar = steps[:, None] * (J_rot @ dq0) - phi_des
         av = (J_vel @ dq0) - v_des
         H = qp.H
-        H[...] = (np.kron(self.sq2, 2.0 * (p.w_pos * J_pos.T @ J_pos + p.w_att * J_rot.T @ J_rot))
-                  + np.kron(self.sv2, 2.0 * p.w_vel * J_vel.T @ J_vel))
+        H[...] = (_kron(self.sq2, 2.0 * (p.w_pos * J_pos.T @ J_pos + p.w_att * J_rot.T @ J_rot))
+                  + _kron(self.sv2, 2.0 * p.w_vel * J_vel.T @ J_vel))
         H[self._diag] += 2.0 * p.w_acc
         qp.g[:] = 2.0 * (sq.T @ (p.w_pos * ap @ J_pos + p.w_att * ar @ J_rot) + sv.T @ (p.w_vel * av @ J_vel)).reshape(-1)
         q_free = (q0 + steps[:, None] * dq0).reshape(-1)
@@ -154,6 +160,7 @@ class BaseMPC:
         self.Sq, self.Sv, self.steps = _integrator_maps(N, p.dt, 3)
         self.qp = DenseQP(3 * N, 3 * N, p.solver, p.max_iter)
         self._eye = 2.0 * p.w_tau * np.eye(3 * N)
+        self._eye_N = np.eye(N)
         self.A = self.Sv / p.rw_inertia                     # wheel speed change per wheel torque (C order for A @ x)
         self.qp.A[...] = self.A
         self.qp.lbx[:], self.qp.ubx[:] = -p.rw_tau_max * np.ones(3 * N), p.rw_tau_max * np.ones(3 * N)
@@ -163,7 +170,7 @@ class BaseMPC:
         p, N = self.p, self.p.horizon
         qp = self.qp
         Ic_inv = np.linalg.inv(I_c)
-        K = np.kron(np.eye(N), -Ic_inv)                     # base angular acceleration per wheel torque
+        K = _kron(self._eye_N, -Ic_inv)                     # base angular acceleration per wheel torque
         d = (K @ tau_react.reshape(-1))                     # ... and from the arm reaction
         th_free = np.tile(theta0, N) + np.tile(w_b0, N) * self.steps + self.Sq @ d
         w_free = np.tile(w_b0, N) + self.Sv @ d
