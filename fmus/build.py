@@ -75,16 +75,31 @@ def _stage(tmp: Path) -> list[Path]:
     return out
 
 
+_DIGESTS: dict[tuple, str] = {}  # (path, mtime, size) of every source file -> their digest, for this process
+
+
+def _packages_digest() -> str:
+    """sha256 over every source file of the packages an FMU carries; read again only when a file's mtime or size
+    changed (a script builds six FMUs: one pass, not six)."""
+    files = [f for pkg in _PACKAGES for f in sorted((ROOT / pkg).rglob("*"))
+             if f.is_file() and "__pycache__" not in f.parts and "dist" not in f.relative_to(ROOT).parts
+             and "_native" not in f.parts]
+    stamp = tuple((str(f), st.st_mtime_ns, st.st_size) for f in files for st in (f.stat(),))
+    if stamp not in _DIGESTS:
+        h = hashlib.sha256()
+        for f in files:
+            h.update(str(f.relative_to(ROOT)).encode())
+            h.update(f.read_bytes())
+        _DIGESTS.clear()
+        _DIGESTS[stamp] = h.hexdigest()
+    return _DIGESTS[stamp]
+
+
 def _source_hash(name: str) -> str:
-    h = hashlib.sha256(name.encode())
-    for pkg in _PACKAGES:
-        for f in sorted((ROOT / pkg).rglob("*")):
-            if (f.is_file() and "__pycache__" not in f.parts and "dist" not in f.relative_to(ROOT).parts
-                    and "_native" not in f.parts):
-                h.update(str(f.relative_to(ROOT)).encode())
-                h.update(f.read_bytes())
     import pythonfmu
 
+    h = hashlib.sha256(name.encode())
+    h.update(_packages_digest().encode())
     h.update(pythonfmu.__version__.encode())
     return h.hexdigest()[:16]
 

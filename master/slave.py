@@ -68,8 +68,11 @@ def logical_type(var) -> str:
     return _LOGICAL.get(var.type, var.type)
 
 
-def read_fmu(path: str | Path, component: str | None = None):
-    """Read and validate an FMU's model description; every failure is a HilsError naming the file."""
+def read_fmu(path: str | Path, component: str | None = None, check_entries: bool = True):
+    """Read and validate an FMU's model description; every failure is a HilsError naming the file.
+
+    check_entries: verify every archive entry's CRC (decompresses the whole archive); a caller that extracts the
+    archive next passes False, the extraction checks the same CRCs (Slave)."""
     from fmpy import read_model_description
 
     path = Path(path)
@@ -80,7 +83,7 @@ def read_fmu(path: str | Path, component: str | None = None):
     try:
         if path.is_file():
             with zipfile.ZipFile(path) as zf:
-                bad = zf.testzip()
+                bad = zf.testzip() if check_entries else None
                 if bad is not None:
                     raise HilsError(f"corrupt zip entry {bad}", file=str(path), component=component)
                 if "modelDescription.xml" not in zf.namelist():
@@ -114,7 +117,7 @@ class Slave:
     def __init__(self, path: str | Path, name: str, *, interface: str | None = None):
         self.path = Path(path)
         self.name = name
-        self.md = read_fmu(self.path, name)
+        self.md = read_fmu(self.path, name, check_entries=False)  # the extraction below checks every entry's CRC
         self.version = int(self.md.fmiVersion.split(".")[0])
         if self.version not in (2, 3):
             raise HilsError(f"FMI {self.md.fmiVersion} is not supported (FMI 2.0 and 3.0 are)", file=str(path),
@@ -144,7 +147,10 @@ class Slave:
                 if outside:
                     raise HilsError(f"archive entry {outside[0]} points outside the FMU", file=str(path),
                                     component=name)
-                self.unzipdir = Path(extract(str(self.path), unzipdir=self._tmp))
+                try:
+                    self.unzipdir = Path(extract(str(self.path), unzipdir=self._tmp))
+                except zipfile.BadZipFile as e:  # e.g. a bad CRC: the entry is named in the message
+                    raise HilsError(f"corrupt zip archive: {e}", file=str(path), component=name) from e
             lib, plat = binary_path(self.md, self.unzipdir, self.iface)
             if not lib.exists():
                 have = sorted(p.name for p in (self.unzipdir / "binaries").glob("*")) if (
