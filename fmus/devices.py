@@ -38,6 +38,12 @@ def _write(y: Values, out: dict[str, Any]) -> None:
         y[name][:] = value
 
 
+def _write_pairs(y: Values, pairs) -> None:
+    """_write for (port name, value) pairs (the models' float paths)."""
+    for name, value in pairs:
+        y[name][:] = value
+
+
 def _scalar(u: Values, name: str) -> float:
     return float(u[name][0])
 
@@ -59,12 +65,12 @@ class _ArmAdapter(ModelAdapter):
 
     def initialize(self, t0: float, u: Values, y: Values) -> None:
         self.state = arm_model.initial_state(self.model, float(t0))
-        _write(y, arm_model.arm_outputs(self.model, self.state, *self._rail(u)))
+        _write_pairs(y, arm_model.arm_values(self.model, self.state, *self._rail(u)))
         y["command_delay"][0] = self.model.latency_s + 1.0 / self.model.servo.rate_hz
 
     def step(self, t: float, h: float, u: Values, y: Values) -> None:
         arm_model.advance_arm(self.model, self.state, float(t), float(h), u["q_cmd"], bool(u["unlock"][0]))
-        _write(y, arm_model.arm_outputs(self.model, self.state, *self._rail(u)))
+        _write_pairs(y, arm_model.arm_values(self.model, self.state, *self._rail(u)))
 
     def get_state(self) -> Any:
         return self.state.to_json()
@@ -120,12 +126,12 @@ class HexEAdapter(ModelAdapter):
 
     def initialize(self, t0: float, u: Values, y: Values) -> None:
         self.state = hexe_model.initial_state(self.model, float(t0))
-        _write(y, hexe_model.hexe_outputs(self.model, self.state))
+        _write_pairs(y, hexe_model.hexe_values(self.model, self.state))
 
     def step(self, t: float, h: float, u: Values, y: Values) -> None:
         hexe_model.advance_hexe(self.model, self.state, float(t), float(h), u["wrench_contact_L"], u["quat_L_flange"],
                                 u["v_L_flange"], u["a_L_flange"])
-        _write(y, hexe_model.hexe_outputs(self.model, self.state))
+        _write_pairs(y, hexe_model.hexe_values(self.model, self.state))
 
     def get_state(self) -> Any:
         return self.state.to_json()
@@ -146,13 +152,13 @@ class D415Adapter(ModelAdapter):
     def initialize(self, t0: float, u: Values, y: Values) -> None:
         self.t = float(t0)
         self.state = d415_model.initial_state(self.model, self.t)
-        _write(y, d415_model.d415_outputs(self.model, self.state, self.t))
+        _write_pairs(y, d415_model.d415_values(self.model, self.state, self.t))
 
     def step(self, t: float, h: float, u: Values, y: Values) -> None:
         d415_model.advance_d415(self.model, self.state, float(t), float(h), u["p_L_flange"], u["quat_L_flange"],
                                 u["p_L_mockup"], u["quat_L_mockup"])
         self.t = float(t) + float(h)
-        _write(y, d415_model.d415_outputs(self.model, self.state, self.t))
+        _write_pairs(y, d415_model.d415_values(self.model, self.state, self.t))
 
     def get_state(self) -> Any:
         return {"t": self.t, "s": self.state.to_json()}
@@ -174,13 +180,13 @@ class ZEDAdapter(ModelAdapter):
     def initialize(self, t0: float, u: Values, y: Values) -> None:
         self.t = float(t0)
         self.state = zed_model.initial_state(self.model, self.t)
-        _write(y, zed_model.zed_outputs(self.model, self.state, self.t))
+        _write_pairs(y, zed_model.zed_values(self.model, self.state, self.t))
 
     def step(self, t: float, h: float, u: Values, y: Values) -> None:
         zed_model.advance_zed(self.model, self.state, float(t), float(h), u["p_L_mockup"], u["quat_L_mockup"],
                               u["v_L_mockup"], u["a_L_mockup"])
         self.t = float(t) + float(h)
-        _write(y, zed_model.zed_outputs(self.model, self.state, self.t))
+        _write_pairs(y, zed_model.zed_values(self.model, self.state, self.t))
 
     def get_state(self) -> Any:
         return {"t": self.t, "s": self.state.to_json()}

@@ -7,6 +7,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from models.devices import floats as fl
 from models.devices.noise import make_rng, rng_state, set_rng_state
 from models.params import InvalidParameter, load_parameter_set, positive, real_vector, unit_quaternion, values
 from models.rigid_body import quaternion_to_rotation, rotation_to_quaternion
@@ -136,13 +137,19 @@ def initial_state(model: D415Model, t0: float = 0.0) -> D415State:
 
 def advance_d415(model: D415Model, s: D415State, t: float, h: float, p_L_flange, quat_L_flange, p_L_mockup,
                  quat_L_mockup) -> None:
-    """Capture the frames due in [t, t + h) from the held input poses; publish those due by t + h."""
+    """Capture the frames due in [t, t + h) from the held input poses; publish those due by t + h.
+    The poses are built only when a frame is due (at 30 fps, one step in 17); the inputs are checked at every step."""
     t_end = t + h
-    T_L_F = pose(quaternion_to_rotation(unit_quaternion("quat_L_flange", quat_L_flange)), np.asarray(p_L_flange, float))
-    T_L_T = pose(quaternion_to_rotation(unit_quaternion("quat_L_mockup", quat_L_mockup)), np.asarray(p_L_mockup, float))
-    if not (np.all(np.isfinite(T_L_F)) and np.all(np.isfinite(T_L_T))):
+    fl.unit_quat("quat_L_flange", quat_L_flange)
+    fl.unit_quat("quat_L_mockup", quat_L_mockup)
+    if not fl.all_finite(np.asarray(p_L_flange, float).tolist(), np.asarray(p_L_mockup, float).tolist()):
         raise RuntimeError(f"D415: input poses not finite at t = {t:.6f} s")
-    T_L_C = T_L_F @ model.T_F_C
+    if s.t0 + s.k_next / model.fps < t_end - 1e-9:
+        T_L_F = pose(quaternion_to_rotation(unit_quaternion("quat_L_flange", quat_L_flange)),
+                     np.asarray(p_L_flange, float))
+        T_L_T = pose(quaternion_to_rotation(unit_quaternion("quat_L_mockup", quat_L_mockup)),
+                     np.asarray(p_L_mockup, float))
+        T_L_C = T_L_F @ model.T_F_C
     while s.t0 + s.k_next / model.fps < t_end - 1e-9:
         tk = s.t0 + s.k_next / model.fps
         s.k_next += 1
@@ -168,3 +175,11 @@ def d415_outputs(model: D415Model, s: D415State, t: float) -> dict[str, Any]:
     return {"p_C_T_est": s.p_C.copy(), "quat_C_T_est": s.quat_C.copy(), "p_L_T_est": s.p_L.copy(),
             "quat_L_T_est": s.quat_L.copy(), "valid": s.status == SEEN, "out_of_view": s.status == OUT_OF_VIEW,
             "dropped": s.status == DROPPED, "estimate_age": 0.0 if s.t_capture is None else float(t - s.t_capture)}
+
+
+def d415_values(model: D415Model, s: D415State, t: float) -> list[tuple[str, Any]]:
+    """d415_outputs as (port name, value) pairs (the adapter's per-step path)."""
+    return [("p_C_T_est", s.p_C.tolist()), ("quat_C_T_est", s.quat_C.tolist()), ("p_L_T_est", s.p_L.tolist()),
+            ("quat_L_T_est", s.quat_L.tolist()), ("valid", s.status == SEEN), ("out_of_view", s.status == OUT_OF_VIEW),
+            ("dropped", s.status == DROPPED),
+            ("estimate_age", 0.0 if s.t_capture is None else float(t - s.t_capture))]

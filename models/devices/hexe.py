@@ -2,11 +2,12 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Mapping
 
 import numpy as np
 
+from models.devices import floats as fl
 from models.devices.noise import make_rng, rng_state, set_rng_state
 from models.params import InvalidParameter, load_parameter_set, positive, real_vector, unit_quaternion, values
 from models.rigid_body import cross, quaternion_to_rotation
@@ -45,6 +46,12 @@ class HexEModel:
     tare_time: float
     g: float
     seed: int
+    # the vectors above as float tuples, for the per-sample path (advance_hexe)
+    flt: dict = field(init=False, default=None)
+
+    def __post_init__(self):
+        object.__setattr__(self, "flt", {k: tuple(float(x) for x in getattr(self, k)) for k in (
+            "ranges", "noise_std", "bias", "drift_rate", "tool_com_S", "tool_inertia", "p_S_tcp", "comp_com_S")})
 
 
 def default_hexe_parameters() -> dict[str, Any]:
@@ -148,9 +155,90 @@ def to_tcp(model: HexEModel, w_S: np.ndarray) -> np.ndarray:
     return np.concatenate((w_S[:3], w_S[3:] - cross(model.p_S_tcp, w_S[:3])))
 
 
+def _tool_load_f(model: HexEModel, mass: float, com_S, R: fl.Rot, vf, af, inertia) -> list[float]:
+    """tool_load on floats (R = R_L_S as rows, vf / af the flange twist and acceleration as float lists)."""
+    w_L, dw_L = vf[3:6], af[3:6]
+    r_L = fl.rot_vec(R, (com_S[0], com_S[1], com_S[2] + model.sensor_offset))
+    c1, c2 = fl.cross(dw_L, r_L), fl.cross(w_L, fl.cross(w_L, r_L))
+    a_com = (af[0] + c1[0] + c2[0], af[1] + c1[1] + c2[1], af[2] + c1[2] + c2[2])
+    f_S = fl.rot_t_vec(R, (mass * (0.0 - a_com[0]), mass * (0.0 - a_com[1]), mass * (-model.g - a_com[2])))
+    tau = fl.cross(com_S, f_S)
+    if inertia is not None:
+        w_S, dw_S = fl.rot_t_vec(R, w_L), fl.rot_t_vec(R, dw_L)
+        Iw = (inertia[0] * w_S[0], inertia[1] * w_S[1], inertia[2] * w_S[2])
+        g = fl.cross(w_S, Iw)
+        tau = tuple(tau[i] - (inertia[i] * dw_S[i] + g[i]) for i in range(3))
+    return [f_S[0], f_S[1], f_S[2], tau[0], tau[1], tau[2]]
+
+
+def _sensor_load_f(model: HexEModel, wc, R: fl.Rot, vf, af) -> list[float]:
+    """sensor_load on floats."""
+    f_S = fl.rot_t_vec(R, wc[0:3])
+    t = fl.rot_t_vec(R, wc[3:6])
+    c = fl.cross(model.flt["p_S_tcp"], f_S)
+    tool = _tool_load_f(model, model.tool_mass, model.flt["tool_com_S"], R, vf, af, model.flt["tool_inertia"])
+    own = (f_S[0], f_S[1], f_S[2], t[0] + c[0], t[1] + c[1], t[2] + c[2])
+    return [own[i] + tool[i] for i in range(6)]
+
+
 def advance_hexe(model: HexEModel, s: HexEState, t: float, h: float, wrench_contact_L, quat_L_flange,
                  v_L_flange, a_L_flange) -> None:
-    """Take the samples whose times fall in [t, t + h) with the inputs held."""
+    """Take the samples whose times fall in [t, t + h) with the inputs held.
+
+    The arithmetic runs on floats, element by element as the numpy form (sensor_load, tool_load) wrote it; the
+    generator draws the same 6 normals per sample, so the noise stream is unchanged."""
+    wc = np.asarray(wrench_contact_L, float).tolist()
+    vf, af = np.asarray(v_L_flange, float).tolist(), np.asarray(a_L_flange, float).tolist()
+    if not fl.all_finite(wc, vf, af):
+        raise RuntimeError(f"Hex-E: inputs not finite at t = {t:.6f} s")
+    t_end = t + h
+    if not s.t0 + s.k_next / model.rate_hz < t_end - 1e-9:  # no sample due: only the checks
+        fl.unit_quat("quat_L_flange", quat_L_flange)
+        return
+    R = fl.quat_to_rot(fl.unit_quat("quat_L_flange", quat_L_flange))
+    f = model.flt
+    ranges, bias, drift, noise_std = f["ranges"], f["bias"], f["drift_rate"], f["noise_std"]
+    alpha = model.alpha
+    true = _sensor_load_f(model, wc, R, vf, af)
+    grav = _tool_load_f(model, model.comp_mass, f["comp_com_S"], R, vf, af, f["tool_inertia"])
+    y = None if s.y is None else s.y.tolist()
+    out = comp = None
+    tare_sum, tare_n, tare_offset = None, s.tare_n, None
+    true_over = any(abs(true[i]) > ranges[i] for i in range(6))
+    while s.t0 + s.k_next / model.rate_hz < t_end - 1e-9:
+        tk = s.t0 + s.k_next / model.rate_hz
+        s.k_next += 1
+        n = s.rng.standard_normal(6).tolist()
+        dtk = tk - s.t0
+        raw = [true[i] + bias[i] + drift[i] * dtk + noise_std[i] * n[i] for i in range(6)]
+        y = raw if y is None else [y[i] + alpha * (raw[i] - y[i]) for i in range(6)]
+        out = [min(max(y[i], -ranges[i]), ranges[i]) for i in range(6)]
+        sat = 0
+        for i in range(6):
+            if abs(y[i]) > ranges[i]:
+                sat |= 1 << i
+        s.saturated_axes = sat
+        s.overload = bool(sat or true_over)
+        diff = [out[i] - grav[i] for i in range(6)]
+        if tk - s.t0 < model.tare_time - 1e-12:
+            if tare_sum is None:
+                tare_sum = s.tare_sum.tolist()
+            tare_sum = [tare_sum[i] + diff[i] for i in range(6)]
+            tare_n += 1
+            tare_offset = [x / tare_n for x in tare_sum]
+            comp = [0.0] * 6
+        else:
+            if tare_offset is None:
+                tare_offset = s.tare_offset.tolist()
+            comp = [diff[i] - tare_offset[i] for i in range(6)]
+    s.y, s.out, s.comp = np.array(y), np.array(out), np.array(comp)
+    if tare_sum is not None:
+        s.tare_sum, s.tare_n, s.tare_offset = np.array(tare_sum), tare_n, np.array(tare_offset)
+
+
+def _advance_hexe_reference(model: HexEModel, s: HexEState, t: float, h: float, wrench_contact_L, quat_L_flange,
+                            v_L_flange, a_L_flange) -> None:
+    """advance_hexe as first written, on numpy vectors; the float form is tested against it."""
     wc = np.asarray(wrench_contact_L, float)
     vf, af = np.asarray(v_L_flange, float), np.asarray(a_L_flange, float)
     if not (np.all(np.isfinite(wc)) and np.all(np.isfinite(vf)) and np.all(np.isfinite(af))):
@@ -179,6 +267,16 @@ def advance_hexe(model: HexEModel, s: HexEState, t: float, h: float, wrench_cont
             s.comp = np.zeros(6)
         else:
             s.comp = diff - s.tare_offset
+
+
+def hexe_values(model: HexEModel, s: HexEState) -> list[tuple[str, Any]]:
+    """hexe_outputs as (port name, value) pairs on floats (the adapter's per-step path)."""
+    c = s.comp.tolist()
+    k = fl.cross(model.flt["p_S_tcp"], c[0:3])
+    return [("wrench_S", s.out.tolist()), ("wrench_S_comp", c),
+            ("wrench_tcp_comp", (c[0], c[1], c[2], c[3] - k[0], c[4] - k[1], c[5] - k[2])),
+            ("overload", s.overload), ("saturated_axes", s.saturated_axes),
+            ("tare_done", bool(s.k_next / model.rate_hz >= model.tare_time - 1e-12))]
 
 
 def hexe_outputs(model: HexEModel, s: HexEState) -> dict[str, Any]:

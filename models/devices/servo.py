@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 # Per axis: a = kp (r - x) + kd (dr - v), with the reference r(tau) = r0 + dr tau linear within a sub-step.
 # In the error coordinates e = r - x, de = dr - v the law is e'' = -kp e - kd de: an undriven linear system whose
@@ -137,6 +137,12 @@ class StreamedServoParams:
     dt_internal: float          # s, longest sub-step
     speed_tolerance: float      # 1, relative slack of the speed check (round-off)
     halt_on_fault: bool
+    # derived per axis: v_max^2 / (2 a_max), the distance to a range end beyond which the braking curve cannot cap
+    # the speed below v_max (plus v_max dt, see _integrate)
+    free_distance: tuple = field(init=False, default=())
+
+    def __post_init__(self):
+        object.__setattr__(self, "free_distance", tuple(vm * vm / (2.0 * am) for vm, am in zip(self.v_max, self.a_max)))
 
 
 @dataclass
@@ -208,8 +214,97 @@ def _accept(p: StreamedServoParams, s: StreamedServoState, t_eff: float, cmd: li
     return fault
 
 
+# transitions by (kp, kd, dt): sub-steps repeat the same few lengths (dt_internal, the rest to an event)
+_TRANSITIONS: dict[tuple[float, float, float], Transition] = {}
+_TRANSITIONS_MAX = 4096
+# relative margin on the braking-curve shortcut of _integrate, far above the round-off of braking_cap (~1e-16)
+FREE_MARGIN = 1e-9
+
+
+def _transition(kp: float, kd: float, dt: float) -> Transition:
+    key = (kp, kd, dt)
+    phi = _TRANSITIONS.get(key)
+    if phi is None:
+        if len(_TRANSITIONS) >= _TRANSITIONS_MAX:
+            _TRANSITIONS.clear()
+        phi = _TRANSITIONS[key] = transition(kp, kd, dt)
+    return phi
+
+
 def _integrate(p: StreamedServoParams, s: StreamedServoState, t_a: float, t_b: float) -> int:
-    """Move every axis from t_a to t_b (no event inside); returns FAULT_LIMIT if an axis hit its range."""
+    """Move every axis from t_a to t_b (no event inside); returns FAULT_LIMIT if an axis hit its range.
+
+    Per axis this is track_step with the speed bounds min(v_max, braking_cap) towards either range end, written out
+    for the common case: an axis farther from an end than free_distance + v_max dt (where braking_cap >= v_max, so
+    the bound is v_max exactly) skips braking_cap, and a sub-step whose linear (exact) motion keeps within a_max and
+    the speed bounds is taken inline with track_step's expressions; every other case calls track_step itself. The
+    results are the same floats as the plain loop (tests/models/devices/test_servo_fast.py)."""
+    dt = t_b - t_a
+    if dt <= 0.0:
+        return 0
+    fault = 0
+    n = len(s.x)
+    x, v, acc = s.x, s.v, s.acc
+    lo, hi, a_max, v_max = p.lo, p.hi, p.a_max, p.v_max
+    if s.stopped:
+        for i in range(n):
+            xi, vi = x[i], v[i]
+            x[i], v[i] = brake_step(xi, vi, a_max[i], dt)
+            if x[i] > hi[i] or x[i] < lo[i]:
+                x[i] = hi[i] if x[i] > hi[i] else lo[i]
+                v[i] = 0.0
+                fault |= FAULT_LIMIT
+            acc[i] = (v[i] - vi) / dt
+        return fault
+    kp, kd = p.kp, p.kd
+    phi = _transition(kp, kd, dt)
+    p00, p01, p10, p11 = phi.p00, phi.p01, phi.p10, phi.p11
+    hold = t_a >= s.t_hold - EPS_T
+    tau = t_a - s.t_ref
+    target, r0s, drs = s.target, s.r0, s.dr
+    free = p.free_distance
+    limited = s.limited
+    for i in range(n):
+        if hold:
+            r, dr = target[i], 0.0
+        else:
+            dr = drs[i]
+            r = r0s[i] + dr * tau
+        vm, am = v_max[i], a_max[i]
+        xi, vi = x[i], v[i]
+        far = (free[i] + vm * dt) * (1.0 + FREE_MARGIN)
+        d = hi[i] - xi
+        v_hi = vm if d > far else min(vm, braking_cap(am, d, dt))
+        d = xi - lo[i]
+        v_lo = vm if d > far else min(vm, braking_cap(am, d, dt))
+        done = False
+        if -v_lo <= vi <= v_hi:
+            e, de = r - xi, dr - vi
+            a0 = kp * e + kd * de
+            if abs(a0) <= am:
+                e1 = p00 * e + p01 * de
+                de1 = p10 * e + p11 * de
+                v1 = dr - de1
+                if abs(kp * e1 + kd * de1) <= am and -v_lo <= v1 <= v_hi:
+                    x1 = r + dr * dt - e1
+                    done = True
+        if not done:
+            x1, v1, lim, cap = track_step(xi, vi, r, dr, dt, kp, kd, am, v_lo, v_hi, phi)
+            limited = limited or lim
+            if cap and ((v1 > 0.0 and v_hi < vm) or (v1 < 0.0 and v_lo < vm)):
+                fault |= FAULT_LIMIT
+        if x1 > hi[i] or x1 < lo[i]:
+            x1 = hi[i] if x1 > hi[i] else lo[i]
+            v1 = 0.0
+            fault |= FAULT_LIMIT
+        x[i], v[i] = x1, v1
+        acc[i] = (v1 - vi) / dt
+    s.limited = limited
+    return fault
+
+
+def _integrate_reference(p: StreamedServoParams, s: StreamedServoState, t_a: float, t_b: float) -> int:
+    """_integrate as first written (track_step per axis with both braking caps); the fast form is tested against it."""
     dt = t_b - t_a
     if dt <= 0.0:
         return 0
@@ -268,25 +363,31 @@ def advance_streamed_servo(p: StreamedServoParams, s: StreamedServoState, t: flo
         s.t_ref = s.t_hold = t
     t_end = t + h
     tau = t
+    t0, rate, dti = s.t0, p.rate_hz, p.dt_internal
     while True:
-        while _tick_time(p, s, s.k_next) <= tau + EPS_T and _tick_time(p, s, s.k_next) < t_end - EPS_T:
-            tk = _tick_time(p, s, s.k_next)
+        tk = t0 + s.k_next / rate  # _tick_time(p, s, s.k_next)
+        while tk <= tau + EPS_T and tk < t_end - EPS_T:
             if not s.stopped:
                 s.fifo.append([tk + p.latency, list(cmd)])
             s.k_next += 1
+            tk = t0 + s.k_next / rate
         while s.fifo and s.fifo[0][0] <= tau + EPS_T:
             t_eff, c = s.fifo.pop(0)
             if not s.stopped:
-                _fault(p, s, _accept(p, s, t_eff, c))
+                f = _accept(p, s, t_eff, c)
+                if f:
+                    _fault(p, s, f)
         if tau >= t_end - EPS_T:
             break
-        nxt = min(t_end, tau + p.dt_internal, _tick_time(p, s, s.k_next))
+        nxt = min(t_end, tau + dti, tk)
         if s.fifo:
             nxt = min(nxt, s.fifo[0][0])
         if s.t_hold > tau + EPS_T:
             nxt = min(nxt, s.t_hold)
         if nxt <= tau + EPS_T:
-            nxt = min(t_end, tau + p.dt_internal)
-        _fault(p, s, _integrate(p, s, tau, nxt))
+            nxt = min(t_end, tau + dti)
+        f = _integrate(p, s, tau, nxt)
+        if f:
+            _fault(p, s, f)
         tau = nxt
     s.t = t_end

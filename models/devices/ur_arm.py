@@ -7,12 +7,12 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from models.devices.floats import all_finite, as_rot, as_vec, rot_mul, rot_to_quat, rot_vec
 from models.devices.servo import (FAULT_LIMIT, FAULT_RANGE, FAULT_SPEED, StreamedServoParams, StreamedServoState,
                                   advance_streamed_servo, servo_initial_state)
 from models.params import InvalidParameter, load_parameter_set, positive, real_vector, values
-from models.rigid_body import rotation_to_quaternion
-from models.ur_ik import (URKinematics, flange_kinematics, inverse, pose, pose_from_xyzrpy, rigid_point,
-                          translation_z, ur_fk, ur_kinematics)
+from models.ur_ik import (URKinematics, flange_kinematics, inverse, pose_from_xyzrpy, rigid_point, translation_z,
+                          ur_fk, ur_kinematics)
 
 # servoJ(q, t, lookahead_time, gain) as modelled here: the controller projects both the target and the joint
 # forward by the lookahead time and drives the difference with the gain,
@@ -50,6 +50,11 @@ class URArmModel:
     tcp_offset: float         # m along the flange z
     T_F_T: np.ndarray | None  # UR10: the held mock-up body T in the flange frame
     T_T_G: np.ndarray | None = None  # UR10: the mock-up's grasp fixture G in its body frame
+    # the same placement as floats for the per-step outputs: R_L_base, p_L_base0 (rows / 3-tuple), and per output
+    # frame X (flange, tcp; UR10: mockup, fixture) its (prefix, R_F_X or None for identity, p_F_X) on the flange
+    R_L_base: tuple = None
+    p_L_base0: tuple = None
+    frames: tuple = ()
 
 
 def default_arm_parameters(name: str) -> dict[str, Any]:
@@ -104,7 +109,12 @@ def make_arm(name: str, params: Mapping[str, Any] | None = None) -> URArmModel:
         base = pose_from_xyzrpy(real_vector("base_L", p["base_L"], 6))
         T_F_T = pose_from_xyzrpy(real_vector("grasp_F_T", p["grasp_F_T"], 6))
         T_T_G = pose_from_xyzrpy(real_vector("fixture_T_G", p["fixture_T_G"], 6))
-    return URArmModel(name, kin, servo, tuple(q0.tolist()), gain, la, latency, base, name == "ur5e", tcp, T_F_T, T_T_G)
+    frames = [("flange", np.eye(4)), ("tcp", translation_z(tcp))]
+    if T_F_T is not None:
+        frames += [("mockup", T_F_T), ("fixture", T_F_T @ T_T_G)]
+    frames = tuple((n, None if np.array_equal(T[:3, :3], np.eye(3)) else as_rot(T), as_vec(T[:3, 3])) for n, T in frames)
+    return URArmModel(name, kin, servo, tuple(q0.tolist()), gain, la, latency, base, name == "ur5e", tcp, T_F_T, T_T_G,
+                      as_rot(base), as_vec(base[:3, 3]), frames)
 
 
 def initial_state(model: URArmModel, t0: float = 0.0) -> StreamedServoState:
@@ -113,10 +123,11 @@ def initial_state(model: URArmModel, t0: float = 0.0) -> StreamedServoState:
 
 def advance_arm(model: URArmModel, state: StreamedServoState, t: float, h: float, q_cmd, unlock: bool = False) -> None:
     """Advance the arm from t to t + h with the command q_cmd held (sampled at the RTDE ticks inside)."""
-    q_cmd = np.asarray(q_cmd, dtype=float)
-    if q_cmd.shape != (6,) or not np.all(np.isfinite(q_cmd)):
-        raise RuntimeError(f"{model.name}: q_cmd must be 6 finite values at t = {t:.6f} s, got {q_cmd.tolist()}")
-    advance_streamed_servo(model.servo, state, t, h, q_cmd.tolist(), unlock)
+    a = np.asarray(q_cmd, dtype=float)
+    q = a.tolist()
+    if a.shape != (6,) or not all_finite(q):
+        raise RuntimeError(f"{model.name}: q_cmd must be 6 finite values at t = {t:.6f} s, got {q}")
+    advance_streamed_servo(model.servo, state, t, h, q, unlock)
 
 
 def base_pose(model: URArmModel, rail_s: float = 0.0) -> np.ndarray:
@@ -127,40 +138,53 @@ def base_pose(model: URArmModel, rail_s: float = 0.0) -> np.ndarray:
     return T
 
 
+def arm_values(model: URArmModel, state: StreamedServoState, rail_s: float = 0.0, rail_ds: float = 0.0,
+               rail_dds: float = 0.0) -> list[tuple[str, Any]]:
+    """arm_outputs as (port name, floats or tuple of floats) pairs, computed on floats (the adapter's per-step path).
+
+    Flange F in the base: R_B_F = [x6, z6 x x6, z6], p_B_F = o6 (DH frame 6); in L: R_L_F = R_L_base R_B_F,
+    p_L_F = R_L_base p_B_F + p_L_base; each frame X fixed on the flange: R_L_X = R_L_F R_F_X, p_L_X = R_L_F p_F_X +
+    p_L_F, its origin's velocity and acceleration from the flange's (rigid_point with r = R_B_F p_F_X) turned into L
+    plus the carriage's motion (UR5e)."""
+    q, dq, ddq = state.x, state.v, state.acc
+    (o, xs, zs), v, a, w, dw = flange_kinematics(model.kin, q, dq, ddq)
+    x6, z6, o6 = xs[6], zs[6], o[6]
+    y6 = (z6[1] * x6[2] - z6[2] * x6[1], z6[2] * x6[0] - z6[0] * x6[2], z6[0] * x6[1] - z6[1] * x6[0])
+    R_BF = ((x6[0], y6[0], z6[0]), (x6[1], y6[1], z6[1]), (x6[2], y6[2], z6[2]))
+    R_LB = model.R_L_base
+    pb = model.p_L_base0
+    if model.on_rail:
+        pb = (pb[0] + rail_s, pb[1], pb[2])
+        bv, ba = rail_ds, rail_dds
+    else:
+        bv = ba = 0.0
+    R_LF = rot_mul(R_LB, R_BF)
+    p = rot_vec(R_LB, o6)
+    p_LF = (p[0] + pb[0], p[1] + pb[1], p[2] + pb[2])
+    w_L, dw_L = rot_vec(R_LB, w), rot_vec(R_LB, dw)
+    out: list[tuple[str, Any]] = [("q", tuple(q)), ("dq", tuple(dq)), ("ddq", tuple(ddq))]
+    for prefix, R_FX, p_FX in model.frames:
+        p = rot_vec(R_LF, p_FX)
+        vp, ap = rigid_point(v, a, w, dw, rot_vec(R_BF, p_FX))
+        vl, al = rot_vec(R_LB, vp), rot_vec(R_LB, ap)
+        out.append((f"p_L_{prefix}", (p[0] + p_LF[0], p[1] + p_LF[1], p[2] + p_LF[2])))
+        out.append((f"quat_L_{prefix}", rot_to_quat(R_LF if R_FX is None else rot_mul(R_LF, R_FX))))
+        out.append((f"v_L_{prefix}", (vl[0] + bv, vl[1], vl[2]) + w_L))
+        out.append((f"a_L_{prefix}", (al[0] + ba, al[1], al[2]) + dw_L))
+    stopped = state.stopped if model.servo.halt_on_fault else bool(state.step_fault)
+    out.append(("protective_stop", bool(stopped)))
+    out.append(("fault_code", int(state.fault if model.servo.halt_on_fault else state.step_fault)))
+    out.append(("limited", bool(state.limited)))
+    return out
+
+
 def arm_outputs(model: URArmModel, state: StreamedServoState, rail_s: float = 0.0, rail_ds: float = 0.0,
                 rail_dds: float = 0.0) -> dict[str, Any]:
-    """Measured joints, speeds, accelerations; flange and TCP (UR10: mock-up) pose, twist and acceleration in L;
-    protective stop and fault code. Twists are [linear velocity of the frame origin, angular velocity], in L."""
-    q, dq, ddq = state.x, state.v, state.acc
-    T_B = base_pose(model, rail_s)
-    R_LB = T_B[:3, :3]
-    (o, xs, zs), v, a, w, dw = flange_kinematics(model.kin, q, dq, ddq)
-    x6, z6 = np.array(xs[6]), np.array(zs[6])
-    T_BF = pose(np.column_stack((x6, np.cross(z6, x6), z6)), o[6])
-    T_F = T_B @ T_BF
-    out: dict[str, Any] = {"q": np.array(q), "dq": np.array(dq), "ddq": np.array(ddq)}
-    base_v = np.array([rail_ds, 0.0, 0.0]) if model.on_rail else np.zeros(3)
-    base_a = np.array([rail_dds, 0.0, 0.0]) if model.on_rail else np.zeros(3)
-    w_L, dw_L = R_LB @ np.array(w), R_LB @ np.array(dw)
-
-    def frame(prefix: str, T_F_X: np.ndarray) -> None:
-        T_L_X = T_F @ T_F_X
-        vp, ap = rigid_point(v, a, w, dw, T_BF[:3, :3] @ T_F_X[:3, 3])
-        out[f"p_L_{prefix}"] = T_L_X[:3, 3].copy()
-        out[f"quat_L_{prefix}"] = rotation_to_quaternion(T_L_X[:3, :3])
-        out[f"v_L_{prefix}"] = np.concatenate((R_LB @ np.array(vp) + base_v, w_L))
-        out[f"a_L_{prefix}"] = np.concatenate((R_LB @ np.array(ap) + base_a, dw_L))
-
-    frame("flange", np.eye(4))
-    frame("tcp", translation_z(model.tcp_offset))
-    if model.T_F_T is not None:
-        frame("mockup", model.T_F_T)
-        frame("fixture", model.T_F_T @ model.T_T_G)
-    stopped = state.stopped if model.servo.halt_on_fault else bool(state.step_fault)
-    out["protective_stop"] = bool(stopped)
-    out["fault_code"] = int(state.fault if model.servo.halt_on_fault else state.step_fault)
-    out["limited"] = bool(state.limited)
-    return out
+    """Measured joints, speeds, accelerations; flange and TCP (UR10: mock-up and its fixture) pose, twist and
+    acceleration in L; protective stop and fault code. Twists are [linear velocity of the frame origin, angular
+    velocity], in L. Vectors as numpy arrays (arm_values gives the same numbers as floats)."""
+    return {k: (np.array(v) if isinstance(v, tuple) else v) for k, v in arm_values(model, state, rail_s, rail_ds,
+                                                                                  rail_dds)}
 
 
 def tcp_in_lab(model: URArmModel, q, rail_s: float = 0.0) -> np.ndarray:

@@ -2,11 +2,12 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Mapping
 
 import numpy as np
 
+from models.devices import floats as fl
 from models.devices.d415 import rotation_exp
 from models.devices.noise import make_rng, rng_state, set_rng_state
 from models.params import InvalidParameter, load_parameter_set, positive, real_vector, unit_quaternion, values
@@ -43,6 +44,13 @@ class ZEDModel:
     T_T_Z: np.ndarray
     g: float
     seed: int
+    # float forms for the per-step path: the mount's rotation (rows) and offset, the biases
+    R_T_Z: tuple = field(init=False, default=None)
+    p_T_Z: tuple = field(init=False, default=None)
+
+    def __post_init__(self):
+        object.__setattr__(self, "R_T_Z", fl.as_rot(self.T_T_Z))
+        object.__setattr__(self, "p_T_Z", fl.as_vec(self.T_T_Z[:3, 3]))
 
 
 def default_zed_parameters() -> dict[str, Any]:
@@ -123,8 +131,66 @@ def initial_state(model: ZEDModel, t0: float = 0.0) -> ZEDState:
                     rng=make_rng(model.seed))
 
 
+def _imu_truth_f(model: ZEDModel, R: fl.Rot, v: list, a: list) -> tuple[fl.Vec, fl.Vec]:
+    """imu_truth on floats (R = R_L_T as rows)."""
+    w, dw = v[3:6], a[3:6]
+    r = fl.rot_vec(R, model.p_T_Z)
+    c1, c2 = fl.cross(dw, r), fl.cross(w, fl.cross(w, r))
+    a_Z = (a[0] + c1[0] + c2[0], a[1] + c1[1] + c2[1], a[2] + c1[2] + c2[2])
+    R_LZ = fl.rot_mul(R, model.R_T_Z)
+    return fl.rot_t_vec(R_LZ, w), fl.rot_t_vec(R_LZ, (a_Z[0] - 0.0, a_Z[1] - 0.0, a_Z[2] - -model.g))
+
+
 def advance_zed(model: ZEDModel, s: ZEDState, t: float, h: float, p_L_T, quat_L_T, v_L_T, a_L_T) -> None:
-    """IMU samples and images due in [t, t + h) from the held inputs; publish the poses due by t + h."""
+    """IMU samples and images due in [t, t + h) from the held inputs; publish the poses due by t + h.
+
+    On floats, element by element as the numpy form (_advance_zed_reference); the generator draws the same numbers
+    in the same order (12 per IMU sample, then 6 per image), so the noise stream is unchanged."""
+    t_end = t + h
+    p = np.asarray(p_L_T, float).tolist()
+    q = fl.unit_quat("quat_L_T", quat_L_T)
+    v, a = np.asarray(v_L_T, float).tolist(), np.asarray(a_L_T, float).tolist()
+    if not fl.all_finite(p, v, a):
+        raise RuntimeError(f"ZED: inputs not finite at t = {t:.6f} s")
+    R = None
+    if s.t0 + s.k_imu / model.imu_rate < t_end - 1e-9:
+        R = fl.quat_to_rot(q)
+        wt, ft = _imu_truth_f(model, R, v, a)
+        sq = math.sqrt(1.0 / model.imu_rate)
+        wg, wa = model.gyro_walk * sq, model.accel_walk * sq
+        gn, an, gr, ar = model.gyro_noise, model.accel_noise, model.gyro_range, model.accel_range
+        b_g, b_a = s.b_g.tolist(), s.b_a.tolist()
+        while s.t0 + s.k_imu / model.imu_rate < t_end - 1e-9:
+            s.k_imu += 1
+            n = s.rng.standard_normal(12).tolist()
+            b_g = [b_g[i] + wg * n[6 + i] for i in range(3)]
+            b_a = [b_a[i] + wa * n[9 + i] for i in range(3)]
+            g = [wt[i] + b_g[i] + gn * n[i] for i in range(3)]
+            f = [ft[i] + b_a[i] + an * n[3 + i] for i in range(3)]
+            s.imu_saturated = any(abs(x) > gr for x in g) or any(abs(x) > ar for x in f)
+            gyro = [min(max(x, -gr), gr) for x in g]
+            accel = [min(max(x, -ar), ar) for x in f]
+        s.b_g, s.b_a, s.gyro, s.accel = np.array(b_g), np.array(b_a), np.array(gyro), np.array(accel)
+    if s.t0 + s.k_img / model.image_rate < t_end - 1e-9:
+        R_np = quaternion_to_rotation(np.array(q))
+        p_np = np.array(p)
+        while s.t0 + s.k_img / model.image_rate < t_end - 1e-9:
+            tk = s.t0 + s.k_img / model.image_rate
+            s.k_img += 1
+            n = s.rng.standard_normal(6)
+            p_est = p_np + model.pos_noise * n[0:3]
+            R_est = rotation_exp(model.rot_noise * n[3:6]) @ R_np
+            s.fifo.append([tk + model.latency, tk, p_est.tolist(), rotation_to_quaternion(R_est).tolist()])
+    while s.fifo and s.fifo[0][0] <= t_end + 1e-9:
+        _, tk, pe, qe = s.fifo.pop(0)
+        s.p_est, s.quat_est = np.array(pe, float), np.array(qe, float)
+        s.pose_valid = True
+        s.t_capture = float(tk)
+
+
+def _advance_zed_reference(model: ZEDModel, s: ZEDState, t: float, h: float, p_L_T, quat_L_T, v_L_T,
+                           a_L_T) -> None:
+    """advance_zed as first written, on numpy vectors; the float form is tested against it."""
     t_end = t + h
     p = np.asarray(p_L_T, float)
     R = quaternion_to_rotation(unit_quaternion("quat_L_T", quat_L_T))
@@ -157,6 +223,13 @@ def advance_zed(model: ZEDModel, s: ZEDState, t: float, h: float, p_L_T, quat_L_
         s.p_est, s.quat_est = np.array(pe, float), np.array(qe, float)
         s.pose_valid = True
         s.t_capture = float(tk)
+
+
+def zed_values(model: ZEDModel, s: ZEDState, t: float) -> list[tuple[str, Any]]:
+    """zed_outputs as (port name, value) pairs (the adapter's per-step path)."""
+    return [("gyro_Z", s.gyro.tolist()), ("accel_Z", s.accel.tolist()), ("imu_saturated", s.imu_saturated),
+            ("p_L_T_est", s.p_est.tolist()), ("quat_L_T_est", s.quat_est.tolist()), ("pose_valid", s.pose_valid),
+            ("pose_age", 0.0 if s.t_capture is None else float(t - s.t_capture))]
 
 
 def zed_outputs(model: ZEDModel, s: ZEDState, t: float) -> dict[str, Any]:

@@ -1,0 +1,196 @@
+"""The device models' float paths give the numbers of their first (numpy / plain-loop) forms: servo bit for bit,
+sensors to round-off with the same noise draws, arm outputs to round-off."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from models.devices import hexe, servo, zed
+from models.devices.floats import quat_to_rot, rot_to_quat, unit_quat
+from models.devices.rail import advance_rail, initial_state as rail_initial_state, make_rail
+from models.devices.ur_arm import advance_arm, arm_outputs, base_pose, initial_state, make_arm
+from models.params import InvalidParameter
+from models.rigid_body import quaternion_to_rotation, rotation_to_quaternion
+from models.ur_ik import flange_kinematics, pose, rigid_point, translation_z, ur_fk
+
+
+def _servo_run(monkeypatch, integrate, model_fn, commands, h, unlock_at=()):
+    monkeypatch.setattr(servo, "_integrate", integrate)
+    m = model_fn()
+    s = initial_state(m)
+    rec = []
+    for k, q in enumerate(commands):
+        advance_arm(m, s, k * h, h, q, unlock=k in unlock_at)
+        rec.append((list(s.x), list(s.v), list(s.acc), s.step_fault, s.limited, s.stopped, s.fault))
+    return rec
+
+
+def _scenarios():
+    """(arm model factory, commands, step, unlock steps): smooth tracking, saturating jumps, the range ends, a stop."""
+    rng = np.random.default_rng(7)
+    out = []
+    for arm, h, gain, la in (("ur5e", 0.002, 1000.0, 0.05), ("ur10", 0.008, 300.0, 0.1)):
+        def smooth(arm=arm, gain=gain, la=la):
+            return make_arm(arm, {"gain": gain, "lookahead_time": la})
+        q0 = np.array(smooth().q0)
+        t = np.arange(400) * h
+        cmds = q0 + 0.3 * np.sin(np.outer(t, [1.0, 1.3, 0.7, 2.0, 1.7, 2.3]))
+        out.append((smooth, cmds, h, ()))
+        # speed and acceleration limits: large random steps, without halting (rate-limited, saturated tracking)
+        def free(arm=arm, gain=gain, la=la):
+            return make_arm(arm, {"gain": gain, "lookahead_time": la, "halt_on_stop": False})
+        cmds = q0 + np.cumsum(rng.normal(0.0, 0.02, (400, 6)), axis=0)
+        out.append((free, cmds, h, ()))
+        # towards the range ends (+-2 pi) fast: braking curves, clamps, range limit
+        def ends(arm=arm):
+            return make_arm(arm, {"halt_on_stop": False, "q0": [6.0, -6.0, 5.5, -5.5, 6.1, -6.1]})
+        cmds = np.tile([7.0, -7.0, 7.0, -7.0, 7.0, -7.0], (300, 1))
+        out.append((ends, cmds, h, ()))
+        # a protective stop (halting), braking to rest, unlock and follow again
+        cmds = np.vstack([np.tile(q0, (20, 1)), np.tile(q0 + 0.5, (240, 1)),
+                          q0 + 5e-4 * np.outer(np.arange(160), np.ones(6))])
+        out.append((smooth, cmds, h, (260, 261, 262)))
+    return out
+
+
+@pytest.mark.parametrize("case", range(8))
+def test_servo_fast_integration_is_the_plain_loop_bit_for_bit(monkeypatch, case):
+    model_fn, cmds, h, unlock = _scenarios()[case]
+    fast = _servo_run(monkeypatch, servo._integrate, model_fn, cmds, h, unlock)
+    ref = _servo_run(monkeypatch, servo._integrate_reference, model_fn, cmds, h, unlock)
+    assert fast == ref
+    flags = [r[3] for r in fast]
+    if case in (1, 5):
+        assert any(r[4] for r in fast)  # the limits were active
+    if case in (2, 6):
+        assert any(f & servo.FAULT_LIMIT for f in flags)
+    if case in (3, 7):  # stopped, unlocked at rest, following again
+        assert any(r[5] for r in fast) and not fast[-1][5] and fast[-1][0] != fast[259][0]
+
+
+def test_rail_fast_integration_is_the_plain_loop_bit_for_bit(monkeypatch):
+    def run(integrate):
+        monkeypatch.setattr(servo, "_integrate", integrate)
+        m = make_rail({"s0": 0.2})
+        s = rail_initial_state(m)
+        out = []
+        for k in range(1500):
+            cmd = 5.9 if k < 700 else (0.0 if k < 1200 else 0.1 + 1e-3 * k)
+            advance_rail(m, s, k * 0.002, 0.002, cmd)
+            out.append((s.x[0], s.v[0], s.acc[0], s.step_fault, s.limited))
+        return out
+
+    assert run(servo._integrate) == run(servo._integrate_reference)
+
+
+def _arm_outputs_numpy(model, state, rail_s, rail_ds, rail_dds):
+    """arm_outputs as first written, on numpy 4x4 poses."""
+    q, dq, ddq = state.x, state.v, state.acc
+    T_B = base_pose(model, rail_s)
+    R_LB = T_B[:3, :3]
+    (o, xs, zs), v, a, w, dw = flange_kinematics(model.kin, q, dq, ddq)
+    x6, z6 = np.array(xs[6]), np.array(zs[6])
+    T_BF = pose(np.column_stack((x6, np.cross(z6, x6), z6)), o[6])
+    T_F = T_B @ T_BF
+    out = {}
+    base_v = np.array([rail_ds, 0.0, 0.0]) if model.on_rail else np.zeros(3)
+    base_a = np.array([rail_dds, 0.0, 0.0]) if model.on_rail else np.zeros(3)
+    w_L, dw_L = R_LB @ np.array(w), R_LB @ np.array(dw)
+    frames = [("flange", np.eye(4)), ("tcp", translation_z(model.tcp_offset))]
+    if model.T_F_T is not None:
+        frames += [("mockup", model.T_F_T), ("fixture", model.T_F_T @ model.T_T_G)]
+    for prefix, T_F_X in frames:
+        T_L_X = T_F @ T_F_X
+        vp, ap = rigid_point(v, a, w, dw, T_BF[:3, :3] @ T_F_X[:3, 3])
+        out[f"p_L_{prefix}"] = T_L_X[:3, 3].copy()
+        out[f"quat_L_{prefix}"] = rotation_to_quaternion(T_L_X[:3, :3])
+        out[f"v_L_{prefix}"] = np.concatenate((R_LB @ np.array(vp) + base_v, w_L))
+        out[f"a_L_{prefix}"] = np.concatenate((R_LB @ np.array(ap) + base_a, dw_L))
+    return out
+
+
+@pytest.mark.parametrize("arm", ["ur5e", "ur10"])
+def test_arm_outputs_on_floats_equal_the_numpy_form(arm):
+    m = make_arm(arm)
+    s = initial_state(m)
+    rng = np.random.default_rng(3)
+    for _ in range(50):
+        s.x = rng.uniform(-3.0, 3.0, 6).tolist()
+        s.v = rng.uniform(-1.0, 1.0, 6).tolist()
+        s.acc = rng.uniform(-5.0, 5.0, 6).tolist()
+        rail = rng.uniform(0.0, 6.0), rng.uniform(-1.0, 1.0), rng.uniform(-2.0, 2.0)
+        got = arm_outputs(m, s, *rail)
+        want = _arm_outputs_numpy(m, s, *rail)
+        for k, v in want.items():
+            assert np.abs(got[k] - v).max() < 1e-14, k
+        assert np.array_equal(got["q"], s.x) and np.array_equal(got["ddq"], s.acc)
+    T = base_pose(m, 1.5) @ ur_fk(m.kin, s.x)
+    assert np.abs(arm_outputs(m, s, 1.5)["p_L_flange"] - T[:3, 3]).max() < 1e-14
+
+
+def test_float_rotation_helpers_equal_rigid_body():
+    rng = np.random.default_rng(11)
+    for _ in range(200):
+        q = rng.normal(size=4)
+        qn = np.array(unit_quat("q", q))
+        assert np.abs(qn - q / np.linalg.norm(q)).max() < 1e-15
+        R = np.array(quat_to_rot(qn))
+        assert np.abs(R - quaternion_to_rotation(qn)).max() < 1e-15
+        assert np.abs(np.array(rot_to_quat(tuple(map(tuple, R)))) - rotation_to_quaternion(R)).max() < 1e-15
+    for R in (np.eye(3), np.diag([1.0, -1.0, -1.0]), np.diag([-1.0, 1.0, -1.0]), np.diag([-1.0, -1.0, 1.0])):
+        assert np.array_equal(np.array(rot_to_quat(tuple(map(tuple, R)))), rotation_to_quaternion(R))
+    with pytest.raises(InvalidParameter):
+        unit_quat("quat_x", [0.0, 0.0, 0.0, 0.0])
+    with pytest.raises(InvalidParameter):
+        unit_quat("quat_x", [math.nan, 0.0, 0.0, 1.0])
+
+
+def _motion(k: int):
+    t = 0.002 * k
+    q = np.array([0.1 * math.sin(t), 0.2, -0.1 * math.cos(2 * t), 0.95])
+    v = np.array([0.01 * math.sin(3 * t), 0.02, -0.01, 0.1 * math.cos(t), -0.05, 0.02])
+    a = np.array([0.1, -0.05 * math.sin(t), 0.02, 0.3, 0.1 * math.cos(5 * t), -0.2])
+    return q / np.linalg.norm(q), v, a
+
+
+def test_hexe_float_path_equals_the_numpy_form_with_the_same_noise():
+    m = hexe.make_hexe()
+    fast, ref = hexe.initial_state(m), hexe.initial_state(m)
+    for k in range(3000):  # 6 s: the tare (first tare_time_s) and after
+        w = np.array([5.0 * math.sin(0.01 * k), 2.0, -3.0 + math.cos(0.02 * k), 0.2, -0.1, 0.05 * math.sin(0.03 * k)])
+        q, v, a = _motion(k)
+        h = 0.002 if k % 7 else 0.005  # some steps take several samples
+        hexe.advance_hexe(m, fast, k * 0.002, h, w, q, v, a)
+        hexe._advance_hexe_reference(m, ref, k * 0.002, h, w, q, v, a)
+        for key in ("y", "out", "comp", "tare_sum", "tare_offset"):
+            assert np.abs(getattr(fast, key) - getattr(ref, key)).max() < 1e-13, key
+        assert (fast.k_next, fast.tare_n, fast.overload, fast.saturated_axes) == \
+            (ref.k_next, ref.tare_n, ref.overload, ref.saturated_axes)
+        got = dict(hexe.hexe_values(m, fast))
+        for key, want in hexe.hexe_outputs(m, ref).items():
+            assert np.abs(np.asarray(got[key], float) - np.asarray(want, float)).max() < 1e-13, key
+    assert fast.rng.bit_generator.state == ref.rng.bit_generator.state
+    # saturation: a load beyond the ranges
+    hexe.advance_hexe(m, fast, 6.0, 0.002, [500.0, 0, 0, 0, 0, 20.0], *_motion(0))
+    hexe._advance_hexe_reference(m, ref, 6.0, 0.002, [500.0, 0, 0, 0, 0, 20.0], *_motion(0))
+    assert fast.overload and (fast.saturated_axes, fast.out.tolist()) == (ref.saturated_axes, ref.out.tolist())
+
+
+def test_zed_float_path_equals_the_numpy_form_with_the_same_noise():
+    m = zed.make_zed()
+    fast, ref = zed.initial_state(m), zed.initial_state(m)
+    for k in range(2000):
+        q, v, a = _motion(k)
+        p = np.array([3.0 + 0.01 * k * 0.002, 0.5, 1.0])
+        zed.advance_zed(m, fast, k * 0.002, 0.002, p, q, v, a)
+        zed._advance_zed_reference(m, ref, k * 0.002, 0.002, p, q, v, a)
+        for key in ("b_g", "b_a", "gyro", "accel", "p_est", "quat_est"):
+            assert np.abs(getattr(fast, key) - getattr(ref, key)).max() < 1e-13, key
+        assert (fast.k_imu, fast.k_img, fast.imu_saturated, fast.pose_valid, fast.t_capture) == \
+            (ref.k_imu, ref.k_img, ref.imu_saturated, ref.pose_valid, ref.t_capture)
+        got = dict(zed.zed_values(m, fast, (k + 1) * 0.002))
+        for key, want in zed.zed_outputs(m, ref, (k + 1) * 0.002).items():
+            assert np.abs(np.asarray(got[key], float) - np.asarray(want, float)).max() < 1e-13, key
+    assert fast.rng.bit_generator.state == ref.rng.bit_generator.state
