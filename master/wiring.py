@@ -263,11 +263,11 @@ class Wiring:
         """A fast test, once per step: True when some Real output the master reads is not finite."""
         if "f8" not in self.buf or len(self.buf["f8"]) == 0:
             return lambda: False
-        # sum() over a memoryview adds the doubles in C without a numpy call: a NaN or +-inf anywhere makes the sum
-        # non-finite (so does an overflow of finite values, as with np.add.reduce before)
-        view = memoryview(self.buf["f8"])
-        isfin = math.isfinite
-        return lambda: not isfin(sum(view))
+        # x . 0 is 0 for every finite x and NaN when some element is NaN or +-inf: one BLAS dot with a zero vector
+        # (~0.5 us for a few hundred outputs; sum() over a memoryview took ~2-3 us and also flagged finite overflow)
+        buf = self.buf["f8"]
+        zeros = np.zeros(len(buf))
+        return lambda: buf.dot(zeros) != 0.0
 
 
 def _noop() -> None:
