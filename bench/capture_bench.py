@@ -2,6 +2,8 @@
 
 Both runs are the full capture scenario through our master (every FMU), one after the other in this script, so
 the two solvers see the same machine load. Goals (issue 4): solve median < 3 ms, 99th percentile < 10 ms; rtf >= 5.
+`--rtf N` instead runs the default capture N times (as `hils run master/scripts/capture.py`) and prints every rtf,
+the best and the median: on a shared 2-core machine one run's rtf says little.
 """
 from __future__ import annotations
 
@@ -19,7 +21,10 @@ def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--solvers", default="qpoases,daqp")
     ap.add_argument("--out", default=str(ROOT / "bench" / "out"))
+    ap.add_argument("--rtf", type=int, default=0, metavar="N", help="run the default capture N times: rtf best/median")
     a = ap.parse_args(argv)
+    if a.rtf:
+        return rtf_runs(a.rtf, Path(a.out))
     rows = {}
     for solver in a.solvers.split(","):
         result, out = run_script(SCRIPT, Path(a.out) / f"capture-{solver}", [f"controller.solver={solver}"], quiet=True)
@@ -35,6 +40,21 @@ def main(argv=None) -> dict:
               f"p99 {s2['mpc_solve_ms_p99'] / s1['mpc_solve_ms_p99']:.2f}, rtf {s2['rtf'] / s1['rtf']:.2f}")
     print("goals: MPC p50 < 3 ms, p99 < 10 ms; rtf >= 5")
     return rows
+
+
+def rtf_runs(n: int, out: Path) -> dict:
+    """The default capture n times in a row: rtf (simulated s per wall s, load and initialization included)."""
+    import statistics
+
+    rtfs = []
+    for i in range(n):
+        result, run = run_script(SCRIPT, out / f"capture-rtf-{i}", [], quiet=True)
+        s = json.loads((run / "summary.json").read_text())
+        rtfs.append(s["rtf"])
+        print(f"run {i + 1}: {s['sim_time_s']:.2f} s simulated in {s['wall_time_s']:.2f} s, rtf {s['rtf']:.2f}, "
+              f"captured {s['captured']}")
+    print(f"rtf best {max(rtfs):.2f}, median {statistics.median(rtfs):.2f}, worst {min(rtfs):.2f} ({n} runs); goal 5")
+    return {"rtf": rtfs}
 
 
 if __name__ == "__main__":

@@ -72,36 +72,64 @@ def bench_adapters(n_steps: int = 2000) -> dict[str, float]:
 
     One process, one loop: each iteration steps every adapter once (1 ms macro step, as the capture's master does),
     so all of them see the same machine load and caches. Chaser and Contact run with and without a contact wrench
-    (Contact: bar far away, and held in the grasp coupling). No FMI calls: add the master and pythonfmu per FMU.
+    (Contact: bar far away, and held in the grasp coupling). Chaser and Target run with their compiled steps
+    (models.native) and, beside them, with the Python forms (pinocchio RK4, float RK4): the ratio is the compiled
+    step's gain. "as in the capture FMU" is the Chaser the way the FMU shell drives it: step, then its TCP outputs
+    (read at 1 kHz), the other output groups every 10th step (read at the recorder's 100 Hz). No FMI calls: add the
+    master and pythonfmu per FMU.
     """
+    import os
+
     from fmus.chaser import ChaserAdapter
     from fmus.contact import ContactAdapter
     from fmus.rg2 import RG2Adapter
     from fmus.target import TargetAdapter
 
     runs = {}
-    for label, wrench in (("Chaser (mode 1, no contact wrench)", False), ("Chaser (mode 1, contact wrench)", True)):
+    for label, wrench, native, lazy in (("Chaser (mode 1, no contact wrench)", False, True, False),
+                                        ("Chaser (mode 1, contact wrench)", True, True, False),
+                                        ("Chaser (mode 1, contact wrench, pinocchio step)", True, False, False),
+                                        ("Chaser (contact wrench, as in the capture FMU)", True, True, True)):
         a = ChaserAdapter({"mode": 1})
+        if not native:
+            a.data.native, a.data.native_for = None, a.model  # models.chaser.step in every internal step
+        a.defer_lazy = lazy
         u, y = _ports(a.component, "input"), _ports(a.component, "output")
         u["tau_arm"][:] = [0.5, 0.4, 0.3, 0.02, 0.02, 0.002]
         u["tau_rw"][:] = [0.05, -0.05, 0.02]
         if wrench:
             u["wrench_E"][:] = [0.2, 0.1, -0.3, 0.01, 0.0, 0.02]
-        runs[label] = (a, u, y, None)
-    a = TargetAdapter({"fixture": 3, "p0_H_T": [0.45, 0.0, 1.3], "w0_T": [0.05236, 0.0, 0.0]})
-    u, y = _ports(a.component, "input"), _ports(a.component, "output")
-    u["n_orbit"][0], u["wrench_T"][:] = 0.00113, [0.2, -0.1, 0.05, 0.001, 0.0, -0.002]
-    runs["Target"] = (a, u, y, None)
+        after = None
+        if lazy:
+            def after(a, y, k):
+                a.update_lazy("tcp", y)
+                if k % 10 == 0:
+                    a.update_lazy("kinematics", y)
+                    a.update_lazy("momentum", y)
+        runs[label] = (a, u, y, None, after)
+    for label, native in (("Target", True), ("Target (float RK4)", False)):
+        old = os.environ.get("HILS_NATIVE")
+        if not native:
+            os.environ["HILS_NATIVE"] = "0"  # read when the model's compiled step is first looked up (below)
+        a = TargetAdapter({"fixture": 3, "p0_H_T": [0.45, 0.0, 1.3], "w0_T": [0.05236, 0.0, 0.0]})
+        u, y = _ports(a.component, "input"), _ports(a.component, "output")
+        u["n_orbit"][0], u["wrench_T"][:] = 0.00113, [0.2, -0.1, 0.05, 0.001, 0.0, -0.002]
+        a.step(0.0, 1e-3, u, y)
+        if old is None:
+            os.environ.pop("HILS_NATIVE", None)
+        else:
+            os.environ["HILS_NATIVE"] = old
+        runs[label] = (a, u, y, None, None)
     for label, r, grasped in (("Contact (bar far)", (0.0, 0.0, -0.3), False),
                               ("Contact (grasp coupling)", (0.0, 0.0, -0.02), True)):
         a = ContactAdapter({})
         u, y = _ports(a.component, "input"), _ports(a.component, "output")
-        runs[label] = (a, u, y, (lambda u, k, r=r, g=grasped: _contact_inputs(u, r, g, k)))
+        runs[label] = (a, u, y, (lambda u, k, r=r, g=grasped: _contact_inputs(u, r, g, k)), None)
     a = RG2Adapter({})
     u, y = _ports(a.component, "input"), _ports(a.component, "output")
     u["close"][0], u["object_width"][0] = True, 0.01
-    runs["RG2 (closing on the bar)"] = (a, u, y, None)
-    for a, u, y, feed in runs.values():
+    runs["RG2 (closing on the bar)"] = (a, u, y, None, None)
+    for a, u, y, feed, _after in runs.values():
         if feed is not None:
             feed(u, 0)
         a.initialize(0.0, u, y)
@@ -109,19 +137,23 @@ def bench_adapters(n_steps: int = 2000) -> dict[str, float]:
     clock = time.perf_counter
     h = 1e-3
     for k in range(n_steps):
-        for label, (a, u, y, feed) in runs.items():
+        for label, (a, u, y, feed, after) in runs.items():
             if feed is not None:
                 feed(u, k)
             t0 = clock()
             a.step(k * h, h, u, y)
+            if after is not None:
+                after(a, y, k)
             total[label] += clock() - t0
     results = {label: s / n_steps * 1e6 for label, s in total.items()}
-    results["plant after the grasp (Chaser, Target, Contact, RG2)"] = sum(
-        results[k] for k in ("Chaser (mode 1, contact wrench)", "Target", "Contact (grasp coupling)",
+    results["plant after the grasp (Chaser as in the FMU, Target, Contact, RG2)"] = sum(
+        results[k] for k in ("Chaser (contact wrench, as in the capture FMU)", "Target", "Contact (grasp coupling)",
                              "RG2 (closing on the bar)"))
     print(f"Plant adapters side by side ({n_steps} steps of 1 ms, us per step, adapter.step only):")
     for k, us in results.items():
-        print(f"  {k:52s} {us:8.1f} us")
+        print(f"  {k:66s} {us:8.1f} us")
+    print(f"  compiled / Python step: Chaser {results['Chaser (mode 1, contact wrench)'] / results['Chaser (mode 1, contact wrench, pinocchio step)']:.2f}, "
+          f"Target {results['Target'] / results['Target (float RK4)']:.2f}")
     return results
 
 
