@@ -171,8 +171,8 @@ def passivity_step(p: CouplingParams, st: CouplingState, h: float, X_sim: np.nda
 def impact_step(st: CouplingState, w_port: np.ndarray, h: float, grasped: bool) -> None:
     """Coefficient of restitution of each impact the simulation feels: the contact begins with the first force on
     the TCP (normal n along it), ends when the force is gone; cor = -v_out / v_in, v the simulated speed of the
-    fixture towards the TCP along n (the last increment over h) at both moments. A contact that ends in a grasp is
-    no impact."""
+    fixture towards the TCP along n (the last increment over h) at both moments. A contact that ends in a grasp, or
+    that fades below the deadband while the fixture still closes in, is no impact."""
     f = np.asarray(w_port[:3], float)
     nf = float(np.linalg.norm(f))
     v = np.asarray(st.d_sim_prev[:3]) / h if h > 0.0 else np.zeros(3)
@@ -184,6 +184,7 @@ def impact_step(st: CouplingState, w_port: np.ndarray, h: float, grasped: bool) 
         st.in_impact = False
     elif nf == 0.0:
         st.in_impact = False
-        if st.v_in > 0.0:
-            st.cor = -float(v @ np.asarray(st.n)) / st.v_in
+        v_out = float(v @ np.asarray(st.n))
+        if st.v_in > 0.0 and v_out <= 0.0:  # a bounce; a contact that fades while still closing is none
+            st.cor = -v_out / st.v_in
             st.impacts += 1

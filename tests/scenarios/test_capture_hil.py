@@ -77,6 +77,7 @@ def test_zero_latency_capture_reproduces_the_relative_pose(hil_runs):
     assert s["workspace_violations"] == 0 and s["protective_stops"] == 0 and not s["hexe_overload"]
     assert s["peak_force_N"] < 220.0 and s["peak_torque_Nm"] < 10.0
     assert abs(s["energy_injected_J"]) < 1e-3
+    assert s["cor"] == []
 
 
 def test_8ms_latency_captures_with_the_compensation_and_injects_less_than_without(hil_runs):
@@ -89,5 +90,4 @@ def test_8ms_latency_captures_with_the_compensation_and_injects_less_than_withou
     assert off["energy_injected_J"] > 0.05 and off["phase_final"] == "abort"
     assert abs(on["energy_injected_J"]) < 1e-3 and on["energy_injected_J"] < 0.02 * off["energy_injected_J"]
     assert on["energy_pc_J"] > 0.0 and off["energy_pc_J"] == 0.0
-    for s in (on, off):
-        assert all(c >= 0.0 for c in s["cor"])
+    assert on["cor"] == []  # the fingers close on the bar: no bounce before the grasp
