@@ -13,7 +13,7 @@ from models.params import InvalidParameter, load_parameter_set, positive, real_v
 from models.rigid_body import cross, quaternion_to_rotation, rotation_to_quaternion
 from models.target import load_fixtures
 from models.ur_ik import (URKinematics, inverse, nearest_solution, pose, pose_from_xyzrpy, rpy_to_rotation,
-                          translation_z, unwrap_near, ur_fk, ur_frames, ur_ik, ur_kinematics)
+                          translation_z, unwrap_near, ur_fk, ur_ik, ur_ik_nearest, ur_kinematics, wrist_point_xy)
 
 # Frames. The simulation gives the chaser TCP E and the target fixture G relative to the chaser base B
 # (T_B_G = T_H_B^-1 T_H_G). The lab holds a virtual chaser base B with the fixed orientation R_L_B (rpy_L_B) whose
@@ -50,6 +50,7 @@ DEVICES_FILE = "devices.json"
 TARGET_FILE = "target_3u.json"
 ARM_FIELDS = ("d", "a", "alpha", "q_min", "q_max", "dq_max", "ddq_max")
 NONE, UR5E, UR10, RAIL = 0, 1, 2, 3
+UNIT_WEIGHTS = (1.0,) * 6  # nearest branch by the plain squared joint distance
 MASK = {UR5E: 1, UR10: 2, RAIL: 4}
 
 
@@ -234,9 +235,9 @@ def _flange_in_ur5e_base(model: LabMappingModel, R_b: list, p0: tuple, s: float)
 
 def arm_cost(model: LabMappingModel, kin: URKinematics, q) -> float:
     """Singularity and joint-range terms of the redundancy cost."""
-    o, _, _ = ur_frames(kin, q)
+    ox, oy = wrist_point_xy(kin, q)  # ur_frames(kin, q)[0][5][:2], the same floats
     reach = abs(kin.a[1]) + abs(kin.a[2])
-    sh = (o[5][0] ** 2 + o[5][1] ** 2 - kin.d[3] ** 2) / (reach * reach)
+    sh = (ox ** 2 + oy ** 2 - kin.d[3] ** 2) / (reach * reach)
     s3, s5 = math.sin(q[2]), math.sin(q[4])
     w = model.w
     lim = 0.0
@@ -256,8 +257,9 @@ def travel_cost(model: LabMappingModel, s: float) -> float:
 
 def _ur5e_at(model: LabMappingModel, R_b, p0, s: float, q_ref) -> tuple[tuple | None, float]:
     """The UR5e IK branch nearest q_ref with the carriage at s, and its cost (inf if none)."""
-    sols = ur_ik(model.ur5e, _flange_in_ur5e_base(model, R_b, p0, s), q_ref[5])
-    q, _ = nearest_solution(sols, q_ref, model.ur5e.q_min, model.ur5e.q_max)
+    # nearest_solution(ur_ik(...), q_ref, ...) without solving the branches that cannot be the nearest (same floats)
+    k = model.ur5e
+    q, _ = ur_ik_nearest(k, _flange_in_ur5e_base(model, R_b, p0, s), q_ref, k.q_min, k.q_max, UNIT_WEIGHTS, q_ref[5])
     if q is None:
         return None, math.inf
     return q, arm_cost(model, model.ur5e, q) + travel_cost(model, s)

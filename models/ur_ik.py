@@ -123,6 +123,22 @@ def ur_frames(kin: URKinematics, q: Sequence[float]) -> tuple[list, list, list]:
     return origins, xs, zs
 
 
+def wrist_point_xy(kin: URKinematics, q: Sequence[float]) -> tuple[float, float]:
+    """(x, y) of the wrist point o5 in the base frame: ur_frames(kin, q)[0][5][:2] by the same expressions,
+    without the other frames (for the lab mapping's shoulder-singularity cost)."""
+    d4, d5 = kin.d[3], kin.d[4]
+    a2, a3 = kin.a[1], kin.a[2]
+    q1, q2, q3, q4 = q[0], q[1], q[2], q[3]
+    c1, s1 = math.cos(q1), math.sin(q1)
+    c2 = math.cos(q2)
+    q23 = q2 + q3
+    c23 = math.cos(q23)
+    s234 = math.sin(q23 + q4)
+    u3 = a2 * c2 + a3 * c23
+    o4x, o4y = u3 * c1 + d4 * s1, u3 * s1 + d4 * -c1
+    return o4x + d5 * (s234 * c1), o4y + d5 * (s234 * s1)
+
+
 def ur_fk(kin: URKinematics, q: Sequence[float]) -> np.ndarray:
     """Flange pose (DH frame 6) in the arm base frame, 4x4; equals ur_dh.dh_forward_kinematics (tested, 1e-15)."""
     o, x, z = ur_frames(kin, q)
@@ -304,6 +320,121 @@ def nearest_solution(solutions: Sequence[tuple[float, ...] | None], q_ref: Seque
             u.append(y)
         if dist < best_d:
             best, best_i, best_d = tuple(u), i, dist
+    return best, best_i
+
+
+def _unwrap_one(x: float, r: float, lo: float, hi: float) -> float | None:
+    """One angle of unwrap_near / nearest_solution: shifted by 2 pi multiples nearest r within [lo, hi], or None."""
+    y = x + TWO_PI * round((r - x) / TWO_PI)
+    if y > hi:
+        y -= TWO_PI
+    if y < lo:
+        y += TWO_PI
+    if y > hi or y < lo:
+        return None
+    return y
+
+
+def ur_ik_nearest(kin: URKinematics, T: Any, q_ref: Sequence[float], q_min: Sequence[float],
+                  q_max: Sequence[float], weights: Sequence[float] = (1.0,) * 6,
+                  q6_singular: float = 0.0) -> tuple[tuple[float, ...] | None, int]:
+    """nearest_solution(ur_ik(kin, T, q6_singular), q_ref, q_min, q_max, weights), the same floats and branch index,
+    without solving the branches that cannot be the nearest.
+
+    The branches form a tree: theta1 (i1), then theta5 and theta6 (i5), then theta3 (i3), then theta2 and theta4.
+    Every quantity is computed with ur_ik's expressions. The weighted distance of a branch adds one non-negative term
+    per joint; the sum over the joints known so far, added in joint order, is a lower bound of the branch's distance
+    as nearest_solution adds it (rounding is monotonic), so a subtree whose bound exceeds the best distance found is
+    skipped. Children are visited nearest first; the best is kept by (distance, branch index), as nearest_solution
+    keeps the first of equal distances."""
+    if isinstance(T, np.ndarray):
+        T = T.tolist()
+    (nx, ox, ax, px), (ny, oy, ay, py), (nz, oz, az, pz) = T[0], T[1], T[2]
+    d1, _, _, d4, d5, d6 = kin.d
+    a2, a3 = kin.a[1], kin.a[2]
+    r1, r2_, r3, r4, r5, r6 = q_ref
+    w1_, w2_, w3_, w4_, w5_, w6_ = weights
+    best, best_i, best_d = None, -1, math.inf
+    p5x, p5y, p5z = px - d6 * ax, py - d6 * ay, pz - d6 * az
+    rr = p5x * p5x + p5y * p5y
+    if rr < d4 * d4 * (1.0 - 1e-12) or rr == 0.0:
+        return best, best_i
+    phi = math.atan2(p5y, p5x)
+    g = _acos(d4 / math.sqrt(rr))
+    if g is None:
+        return best, best_i
+    level1 = []
+    for i1, sgn1 in ((0, 1.0), (1, -1.0)):
+        t1 = phi + 0.5 * math.pi + sgn1 * g
+        y1 = _unwrap_one(_wrap(t1), r1, q_min[0], q_max[0])
+        if y1 is not None:
+            level1.append((w1_ * (y1 - r1) * (y1 - r1), i1, t1, y1))
+    level1.sort()
+    for e1, i1, t1, y1 in level1:
+        if e1 > best_d:
+            continue
+        c1, s1 = math.cos(t1), math.sin(t1)
+        h5 = _acos((px * s1 - py * c1 - d4) / d6)
+        if h5 is None:
+            continue
+        zn = nx * s1 - ny * c1
+        zo = ox * s1 - oy * c1
+        level2 = []
+        for i5, sgn5 in ((0, 1.0), (1, -1.0)):
+            t5 = sgn5 * h5
+            y5 = _unwrap_one(t5, r5, q_min[4], q_max[4])
+            if y5 is not None:
+                e5 = w5_ * (y5 - r5) * (y5 - r5)
+                level2.append((e1 + e5, i5, t5, y5, e5))
+        level2.sort()
+        for lb2, i5, t5, y5, e5 in level2:
+            if lb2 > best_d:
+                continue
+            c5, s5 = math.cos(t5), math.sin(t5)
+            if abs(s5) < 1e-10:
+                t6 = q6_singular
+            else:
+                t6 = math.atan2(-zo / s5, zn / s5)
+            y6 = _unwrap_one(t6, r6, q_min[5], q_max[5])
+            if y6 is None:
+                continue
+            e6 = w6_ * (y6 - r6) * (y6 - r6)
+            if lb2 + e6 > best_d:
+                continue
+            c6, s6 = math.cos(t6), math.sin(t6)
+            x5 = (c6 * nx - s6 * ox, c6 * ny - s6 * oy, c6 * nz - s6 * oz)
+            y5v = (s6 * nx + c6 * ox, s6 * ny + c6 * oy, s6 * nz + c6 * oz)
+            x4 = (c5 * x5[0] - s5 * ax, c5 * x5[1] - s5 * ay, c5 * x5[2] - s5 * az)
+            o4x, o4y, o4z = p5x + d5 * y5v[0], p5y + d5 * y5v[1], p5z + d5 * y5v[2]
+            X = c1 * o4x + s1 * o4y
+            Y = o4z - d1
+            h3 = _acos((X * X + Y * Y - a2 * a2 - a3 * a3) / (2.0 * a2 * a3))
+            if h3 is None:
+                continue
+            t234 = math.atan2(x4[2], c1 * x4[0] + s1 * x4[1])
+            level3 = []
+            for i3, sgn3 in ((0, 1.0), (1, -1.0)):
+                t3 = sgn3 * h3
+                y3 = _unwrap_one(t3, r3, q_min[2], q_max[2])
+                if y3 is not None:
+                    e3 = w3_ * (y3 - r3) * (y3 - r3)
+                    level3.append((e1 + e3 + e5 + e6, i3, t3, y3, e3))
+            level3.sort()
+            for lb3, i3, t3, y3, e3 in level3:
+                if lb3 > best_d:
+                    continue
+                t2 = math.atan2(Y, X) - math.atan2(a3 * math.sin(t3), a2 + a3 * math.cos(t3))
+                t4 = t234 - t2 - t3
+                y2 = _unwrap_one(_wrap(t2), r2_, q_min[1], q_max[1])
+                if y2 is None:
+                    continue
+                y4 = _unwrap_one(_wrap(t4), r4, q_min[3], q_max[3])
+                if y4 is None:
+                    continue
+                d = e1 + w2_ * (y2 - r2_) * (y2 - r2_) + e3 + w4_ * (y4 - r4) * (y4 - r4) + e5 + e6
+                i = 4 * i1 + 2 * i5 + i3
+                if d < best_d or (d == best_d and i < best_i):
+                    best, best_i, best_d = (y1, y2, y3, y4, y5, y6), i, d
     return best, best_i
 
 

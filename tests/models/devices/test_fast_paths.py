@@ -194,3 +194,33 @@ def test_zed_float_path_equals_the_numpy_form_with_the_same_noise():
         for key, want in zed.zed_outputs(m, ref, (k + 1) * 0.002).items():
             assert np.abs(np.asarray(got[key], float) - np.asarray(want, float)).max() < 1e-13, key
     assert fast.rng.bit_generator.state == ref.rng.bit_generator.state
+
+
+@pytest.mark.parametrize("arm", ["ur5e", "ur10"])
+def test_ur_ik_nearest_is_nearest_solution_of_ur_ik(arm):
+    """The lab mapping's pruned IK (models.ur_ik.ur_ik_nearest) returns the very floats and branch of
+    nearest_solution(ur_ik(...)): references near one branch (the streamed case), far from all, narrow joint ranges
+    (branches out of range), weights, the wrist singularity and unreachable poses."""
+    from models.ur_ik import lab_arm, nearest_solution, ur_ik, ur_ik_nearest
+
+    k = lab_arm(arm)
+    rng = np.random.default_rng(5)
+    lo_hi = [(k.q_min, k.q_max), ((-math.pi,) * 6, (math.pi,) * 6), ((-1.0, -3.0, -2.5, -3.0, -0.5, -4.0),
+                                                                     (2.5, 0.5, 0.0, 3.0, 2.0, 1.0))]
+    found = 0
+    for n in range(1500):
+        q = rng.uniform(-math.pi, math.pi, 6)
+        if n % 10 == 0:
+            q[4] = 0.0  # wrist singularity: theta6 from q6_singular
+        T = ur_fk(k, q)
+        if n % 25 == 0:
+            T[:3, 3] *= 5.0  # out of reach
+        ref = q + rng.normal(0.0, 1e-3 if n % 2 else 1.5, 6)
+        lo, hi = lo_hi[n % 3]
+        w = (1.0,) * 6 if n % 4 else tuple(rng.uniform(0.1, 3.0, 6))
+        q6s = float(ref[5])
+        want = nearest_solution(ur_ik(k, T, q6s), ref, lo, hi, w)
+        got = ur_ik_nearest(k, T, ref, lo, hi, w, q6s)
+        assert got == want, n
+        found += want[0] is not None
+    assert found > 800
