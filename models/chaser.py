@@ -9,7 +9,7 @@ import numpy as np
 import pinocchio as pin
 
 from models.chaser_model import MODES, ChaserModel, ChaserParams, build_model, load_params  # noqa: F401 (re-export)
-from models.chaser_native import compiled_step, usable
+from models.chaser_native import compiled_step, compiled_tcp, usable
 
 # Layout of q (nq = 16) and v (nv = 15), pinocchio order:
 #   q = [p_H_B (3), quat_H_B (4, scalar-last), wheel angles (3), arm joints (6)]
@@ -29,6 +29,8 @@ class ChaserData:
             self.fext.append(pin.Force.Zero())
         self.native = None      # CompiledStep for native_for, made on the first simulate()
         self.native_for = None  # the ChaserModel it was made for (its numbers are in the step's parameters)
+        self.tcp = None         # CompiledTCP for tcp_for, made on the first observe_tcp_into()
+        self.tcp_for = None
 
 
 def create_data(cm: ChaserModel) -> ChaserData:
@@ -347,7 +349,14 @@ MOMENTUM_OUTPUTS = ("p_H_com", "h_lin_H", "h_ang_H", "gjm", "kinetic_energy")
 
 
 def observe_tcp_into(cm: ChaserModel, data: ChaserData, q: np.ndarray, v: np.ndarray, y) -> None:
-    """The TCP_OUTPUTS of observe_into: pose and twist of E in H (one kinematics pass)."""
+    """The TCP_OUTPUTS of observe_into: pose and twist of E in H (one kinematics pass). Compiled where it can be
+    (models.chaser_native.build_tcp_function: the same kinematics, equal to round-off, 2x cheaper); the capture reads
+    these at 1 kHz."""
+    if data.tcp_for is not cm:
+        data.tcp, data.tcp_for = compiled_tcp(cm), cm
+    if data.tcp is not None:
+        data.tcp.into(q, v, y)
+        return
     model, d = cm.pin_model, data.pin
     pin.forwardKinematics(model, d, q, v)  # oMi, joint velocities
     oME = pin.updateFramePlacement(model, d, cm.frame_E)

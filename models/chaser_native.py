@@ -324,6 +324,82 @@ def build_function() -> ca.Function:
                        ["q", "v", "tau", "wrench", "h", "par"], ["q_next", "v_next"])
 
 
+N_QPAR = 7 * 4  # quaternions of the arm joints' placements (6) and of the TCP frame's placement, scalar-last
+
+
+def pack_quaternions(cm) -> np.ndarray:
+    """The rotations of the placements on the base -> TCP chain as quaternions (for the TCP attitude)."""
+    model = cm.pin_model
+    rots = [model.jointPlacements[j].rotation for j in cm.arm_joints] + [model.frames[cm.frame_E].placement.rotation]
+    return np.concatenate([pin_quaternion(R) for R in rots])
+
+
+def pin_quaternion(R) -> np.ndarray:
+    import pinocchio as pin
+
+    return np.asarray(pin.Quaternion(np.asarray(R)).coeffs(), dtype=float).copy()
+
+
+def build_tcp_function() -> ca.Function:
+    """chaser_tcp(q[16], v[15], par[N_PAR], qpar[N_QPAR]) -> (p_H_E[3], quat_H_E[4], v_E_H[6]): the TCP pose and its
+    twist in H (point velocity, angular velocity), what observe() reports for E. Positions and the twist along the
+    chain of rotation matrices, the attitude as the product of the chain's quaternions (sign: w >= 0)."""
+    q, v = ca.SX.sym("q", 16), ca.SX.sym("v", 15)
+    par, qpar = ca.SX.sym("par", N_PAR), ca.SX.sym("qpar", N_QPAR)
+    bodies = _bodies(par)
+    R = _quat_to_rot(q[3], q[4], q[5], q[6])
+    p = q[0:3]
+    vel = v[0:6]  # base twist, base frame
+    quat = (q[3], q[4], q[5], q[6])
+    for n, j in enumerate(range(5, 11)):  # arm joints 5..10 (pinocchio ids), each after its parent
+        Rp, pp, _Y = bodies[j - 1]
+        th = q[7 + (j - 2)]
+        Rl = Rp @ _rot_axis(2, th)
+        RT = Rl.T
+        ang = RT @ vel[3:6]
+        lin = RT @ (vel[0:3] - ca.cross(pp, vel[3:6]))
+        vel = ca.vertcat(lin, ang[0], ang[1], ang[2] + v[6 + (j - 2)])
+        p = p + R @ pp
+        R = R @ Rl
+        qp = tuple(qpar[4 * n + k] for k in range(4))
+        quat = _quat_mul(_quat_mul(quat, qp), (0.0, 0.0, ca.sin(0.5 * th), ca.cos(0.5 * th)))
+    p_E_loc = par[10 * _PER_JOINT:10 * _PER_JOINT + 3]
+    quat = _quat_mul(quat, tuple(qpar[24 + k] for k in range(4)))
+    sign = ca.if_else(quat[3] < 0.0, -1.0, 1.0)
+    w_loc, v_loc = vel[3:6], vel[0:3]
+    out_p = p + R @ p_E_loc
+    out_q = ca.vertcat(*[sign * c for c in quat])
+    out_v = ca.vertcat(R @ (v_loc + ca.cross(w_loc, p_E_loc)), R @ w_loc)
+    return ca.Function("chaser_tcp", [q, v, par, qpar], [out_p, out_q, out_v],
+                       ["q", "v", "par", "qpar"], ["p_H_E", "quat_H_E", "v_E_H"])
+
+
+class CompiledTCP:
+    """`into(q, v, y)`: the TCP pose and twist of observe() written into y["p_H_E"], y["quat_H_E"], y["v_E_H"]."""
+
+    def __init__(self, cm, fn):
+        self._fn = fn
+        self.q, self.v, par, qpar = fn.inputs
+        par[:], qpar[:] = pack_params(cm), pack_quaternions(cm)
+        self.p, self.quat, self.tw = fn.outputs
+
+    def into(self, q, v, y) -> None:
+        self.q[:], self.v[:] = q, v
+        self._fn.run()
+        y["p_H_E"][:], y["quat_H_E"][:], y["v_E_H"][:] = self.p, self.quat, self.tw
+
+
+def compiled_tcp(cm, compile_if_missing: bool = True) -> CompiledTCP | None:
+    """The compiled TCP observation for this model; None where it cannot serve (as compiled_step)."""
+    from models import native
+
+    if os.environ.get("HILS_CHASER_NATIVE", "1") == "0" or not supported(cm):
+        return None
+    fn = native.load("chaser_tcp", __file__, build_tcp_function, (16, 15, N_PAR, N_QPAR), (3, 4, 6),
+                     compile_if_missing)
+    return CompiledTCP(cm, fn) if fn is not None else None
+
+
 # ----------------------------------------------------------------------------------------------- the compiled step
 class CompiledStep:
     """One chaser RK4 step through the compiled function: `step(q, v, tau, wrench, h)` -> (q_next, v_next)."""

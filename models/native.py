@@ -22,7 +22,10 @@ from typing import Callable
 import numpy as np
 
 CFLAGS = ("-O2", "-shared", "-fPIC")  # plain optimisation: no -ffast-math (it would change the arithmetic)
-KERNELS = {"chaser_rk4": "models.chaser_native", "target_rk4": "models.target_native"}  # name -> defining module
+# name -> (defining module, its function that builds the CasADi Function of that name)
+KERNELS = {"chaser_rk4": ("models.chaser_native", "build_function"),
+           "chaser_tcp": ("models.chaser_native", "build_tcp_function"),
+           "target_rk4": ("models.target_native", "build_function")}
 
 
 def enabled() -> bool:
@@ -133,9 +136,9 @@ def compile_all(dest_dir: Path | None = None) -> list[Path]:
     import importlib
 
     out = []
-    for name, modname in KERNELS.items():
+    for name, (modname, builder) in KERNELS.items():
         mod = importlib.import_module(modname)
-        lib = library_path(name, mod.__file__) or compile_library(name, mod.__file__, mod.build_function, dest_dir)
+        lib = library_path(name, mod.__file__) or compile_library(name, mod.__file__, getattr(mod, builder), dest_dir)
         if lib is not None:
             out.append(lib)
     return out

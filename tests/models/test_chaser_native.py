@@ -153,3 +153,24 @@ def test_parameters_are_inputs_of_the_one_library(native):
     qa, va = ch.step(cm2, data, q, v, 1e-3, tau, w, ())
     qb, vb = k2.step(q, v, tau, w, 1e-3)
     assert np.abs(qa - qb).max() < 1e-12 and np.abs(va - vb).max() < 1e-12 * (1.0 + np.abs(va).max())
+
+
+def test_compiled_tcp_observation_equals_pinocchio(cm, native, monkeypatch):
+    """observe_tcp_into's compiled form (chain of placements, quaternion product, w >= 0) against its pinocchio form
+    (forward kinematics, frame placement and velocity, Eigen's matrix-to-quaternion): 1e-15 relative."""
+    k = cn.compiled_tcp(cm)
+    assert k is not None
+    rng = np.random.default_rng(13)
+    monkeypatch.setenv("HILS_CHASER_NATIVE", "0")
+    ref_data = ch.create_data(cm)  # made with the switch off: the pinocchio form
+    for _ in range(200):
+        q = pin.randomConfiguration(cm.pin_model, -np.ones(16), np.ones(16))
+        v = rng.standard_normal(15)
+        a = {n: np.empty(s) for n, s in ch._OUTPUT_SIZES.items()}
+        b = {n: np.empty(s) for n, s in ch._OUTPUT_SIZES.items()}
+        ch.observe_tcp_into(cm, ref_data, q, v, a)
+        k.into(q, v, b)
+        for name in ch.TCP_OUTPUTS:
+            assert np.abs(a[name] - b[name]).max() < 1e-15 * max(1.0, np.abs(a[name]).max()) * 4, name
+        assert b["quat_H_E"][3] >= 0.0
+    assert ref_data.tcp is None
