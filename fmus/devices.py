@@ -101,11 +101,11 @@ class RailAdapter(ModelAdapter):
 
     def initialize(self, t0: float, u: Values, y: Values) -> None:
         self.state = rail_model.initial_state(self.model, float(t0))
-        _write(y, rail_model.rail_outputs(self.model, self.state))
+        _write_pairs(y, rail_model.rail_values(self.model, self.state))
 
     def step(self, t: float, h: float, u: Values, y: Values) -> None:
         rail_model.advance_rail(self.model, self.state, float(t), float(h), _scalar(u, "s_cmd"))
-        _write(y, rail_model.rail_outputs(self.model, self.state))
+        _write_pairs(y, rail_model.rail_values(self.model, self.state))
 
     def get_state(self) -> Any:
         return self.state.to_json()
@@ -204,8 +204,8 @@ class SunLampAdapter(ModelAdapter):
         self.model = sunlamp_model.make_sunlamp(_overrides(SUNLAMP, params))
 
     def _compute(self, u: Values, y: Values) -> None:
-        _write(y, sunlamp_model.sunlamp_outputs(self.model, u["s_H"], _scalar(u, "shadow"), u["quat_H_T"],
-                                                u["p_L_mockup"], u["quat_L_mockup"]))
+        _write_pairs(y, sunlamp_model.sunlamp_values(self.model, u["s_H"], _scalar(u, "shadow"), u["quat_H_T"],
+                                                     u["p_L_mockup"], u["quat_L_mockup"]))
 
     def initialize(self, t0: float, u: Values, y: Values) -> None:
         self._compute(u, y)

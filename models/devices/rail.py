@@ -91,10 +91,16 @@ def advance_rail(model: RailModel, state: StreamedServoState, t: float, h: float
     advance_streamed_servo(model.servo, state, t, h, [s_cmd])
 
 
-def rail_outputs(model: RailModel, state: StreamedServoState) -> dict[str, Any]:
+def rail_values(model: RailModel, state: StreamedServoState) -> list[tuple[str, Any]]:
+    """rail_outputs as (port name, float or flag) pairs (the adapter's per-step path)."""
     x, v, a = state.x[0], state.v[0], state.acc[0]
     e, de = pitch_error(model, x)
-    return {"s": np.array([x + e]), "ds": np.array([v * (1.0 + de)]), "dds": np.array([a * (1.0 + de)]),
-            "s_encoder": np.array([x]),
-            "end_stop": bool(state.step_fault & (FAULT_RANGE | FAULT_LIMIT)),
-            "overspeed": bool(state.step_fault & FAULT_SPEED), "limited": bool(state.limited)}
+    f = state.step_fault
+    return [("s", x + e), ("ds", v * (1.0 + de)), ("dds", a * (1.0 + de)), ("s_encoder", x),
+            ("end_stop", bool(f & (FAULT_RANGE | FAULT_LIMIT))), ("overspeed", bool(f & FAULT_SPEED)),
+            ("limited", bool(state.limited))]
+
+
+def rail_outputs(model: RailModel, state: StreamedServoState) -> dict[str, Any]:
+    """Carriage position, speed, acceleration (with the rack's pitch error), encoder position and the flags."""
+    return {k: (np.array([v]) if isinstance(v, float) else v) for k, v in rail_values(model, state)}

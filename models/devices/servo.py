@@ -303,6 +303,86 @@ def _integrate(p: StreamedServoParams, s: StreamedServoState, t_a: float, t_b: f
     return fault
 
 
+# Merging sub-steps. The linear sub-steps are exact whatever their length, so a run of sub-steps in which no axis
+# meets a limit (|a| <= a_max, |v| <= v_max, the braking curve above v_max, the range) can be taken as one step up to
+# the start of the last sub-step, then the last one as before (its length and the acceleration output over it
+# unchanged). Whether a run meets no limit is decided before taking it, from a bound over the whole run: in the error
+# coordinates the energy V = kp e^2 + de^2 never grows (dV/dt = -2 kd de^2), so by Cauchy-Schwarz
+# |a| = |kp e + kd de| <= sqrt(V0 (kp + kd^2)) and |de| <= sqrt(V0), |v| <= |dr| + sqrt(V0), and the axis moves by at
+# most (|dr| + sqrt(V0)) T. The sub-steps' positions and speeds then equal the merged step's to round-off; every
+# flag is the same (none is raised). Tested against the plain sub-steps (tests/models/devices/test_fast_paths.py).
+MERGE = True           # take certified runs of sub-steps as one step (False: every sub-step, as first written)
+MERGE_MIN = 3          # sub-steps a run needs before it is merged (two integrations replace it)
+MERGE_MARGIN = 1e-6    # relative margin of the bounds, far above round-off
+
+
+def _merge_run(p: StreamedServoParams, s: StreamedServoState, tau: float, nxt: float, t_end: float,
+               tk: float) -> float | None:
+    """The start of the last sub-step of the run of sub-steps the loop of advance_streamed_servo would walk from tau
+    (its first sub-step ending at nxt) without an event (tick, command taking effect, end of the step, the reference
+    starting to hold), if the run has MERGE_MIN sub-steps or more and no axis can meet a limit over it; else None."""
+    f0 = s.fifo[0][0] if s.fifo else None
+    th = s.t_hold
+    hold = tau >= th - EPS_T
+    dti = p.dt_internal
+    a, b, n = tau, nxt, 1
+    while True:  # the loop's own tests and next sub-step, at b
+        if b >= t_end - EPS_T or (tk <= b + EPS_T and tk < t_end - EPS_T) or (f0 is not None and f0 <= b + EPS_T) \
+                or (b >= th - EPS_T) != hold:
+            break
+        c = min(t_end, b + dti, tk)
+        if f0 is not None:
+            c = min(c, f0)
+        if th > b + EPS_T:
+            c = min(c, th)
+        if c <= b + EPS_T:
+            c = min(t_end, b + dti)
+        a, b, n = b, c, n + 1
+    if n < MERGE_MIN:
+        return None
+    T = b - tau
+    kp, kd = p.kp, p.kd
+    ka = math.sqrt(kp + kd * kd)
+    keep = 1.0 - MERGE_MARGIN
+    ref = tau - s.t_ref
+    for i in range(len(s.x)):
+        if hold:
+            r, dr = s.target[i], 0.0
+        else:
+            dr = s.dr[i]
+            r = s.r0[i] + dr * ref
+        e, de = r - s.x[i], dr - s.v[i]
+        sv = math.sqrt(kp * e * e + de * de)
+        vm, am = p.v_max[i], p.a_max[i]
+        vb = abs(dr) + sv
+        if not (sv * ka < am * keep and vb < vm * keep):
+            return None
+        room = (p.free_distance[i] + vm * dti) * (1.0 + FREE_MARGIN) + vm * T * (1.0 + MERGE_MARGIN)
+        if not (p.hi[i] - s.x[i] > room and s.x[i] - p.lo[i] > room):
+            return None
+    return a
+
+
+def _integrate_linear(p: StreamedServoParams, s: StreamedServoState, t_a: float, t_b: float) -> None:
+    """Every axis from t_a to t_b by the exact linear transition (a run _merge_run found free of limits)."""
+    dt = t_b - t_a
+    phi = transition(p.kp, p.kd, dt)  # lengths vary from run to run: not cached
+    hold = t_a >= s.t_hold - EPS_T
+    tau = t_a - s.t_ref
+    x, v, acc = s.x, s.v, s.acc
+    for i in range(len(x)):
+        if hold:
+            r, dr = s.target[i], 0.0
+        else:
+            dr = s.dr[i]
+            r = s.r0[i] + dr * tau
+        e, de = r - x[i], dr - v[i]
+        e1 = phi.p00 * e + phi.p01 * de
+        v1 = dr - (phi.p10 * e + phi.p11 * de)
+        acc[i] = (v1 - v[i]) / dt
+        x[i], v[i] = r + dr * dt - e1, v1
+
+
 def _integrate_reference(p: StreamedServoParams, s: StreamedServoState, t_a: float, t_b: float) -> int:
     """_integrate as first written (track_step per axis with both braking caps); the fast form is tested against it."""
     dt = t_b - t_a
@@ -386,6 +466,18 @@ def advance_streamed_servo(p: StreamedServoParams, s: StreamedServoState, t: flo
             nxt = min(nxt, s.t_hold)
         if nxt <= tau + EPS_T:
             nxt = min(t_end, tau + dti)
+        if MERGE and not s.stopped:
+            last = _merge_run(p, s, tau, nxt, t_end, tk)
+            if last is not None:
+                _integrate_linear(p, s, tau, last)
+                tau = last
+                nxt = min(t_end, tau + dti, tk)
+                if s.fifo:
+                    nxt = min(nxt, s.fifo[0][0])
+                if s.t_hold > tau + EPS_T:
+                    nxt = min(nxt, s.t_hold)
+                if nxt <= tau + EPS_T:
+                    nxt = min(t_end, tau + dti)
         f = _integrate(p, s, tau, nxt)
         if f:
             _fault(p, s, f)

@@ -7,6 +7,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from models.devices import floats as fl
 from models.params import InvalidParameter, load_parameter_set, positive, real_vector, unit_quaternion, values
 from models.rigid_body import quaternion_to_rotation, rotation_to_quaternion
 
@@ -122,6 +123,20 @@ def lamp_orientation(axis_L: np.ndarray) -> np.ndarray:
     return rotation_to_quaternion(np.column_stack((x, np.cross(z, x), z)))
 
 
+def _lamp_quat_f(axis_L) -> tuple[float, float, float, float]:
+    """lamp_orientation on floats (the same construction, equal to round-off)."""
+    n = math.sqrt(axis_L[0] * axis_L[0] + axis_L[1] * axis_L[1] + axis_L[2] * axis_L[2])
+    z = (axis_L[0] / n, axis_L[1] / n, axis_L[2] / n)
+    x = (-z[1], z[0], 0.0)  # (0, 0, 1) x z
+    nx = math.sqrt(x[0] * x[0] + x[1] * x[1])
+    if nx < 1e-9:
+        x = (1.0 - z[0] * z[0], -z[0] * z[1], -z[0] * z[2])
+        nx = math.sqrt(x[0] * x[0] + x[1] * x[1] + x[2] * x[2])
+    x = (x[0] / nx, x[1] / nx, x[2] / nx)
+    y = fl.cross(z, x)
+    return fl.rot_to_quat(((x[0], y[0], z[0]), (x[1], y[1], z[1]), (x[2], y[2], z[2])))
+
+
 def _nearest_distance(model: SunLampModel, intervals: list[tuple[float, float]]) -> float:
     return min((min(max(model.d_nom, u), v) for u, v in intervals), key=lambda d: abs(d - model.d_nom))
 
@@ -156,30 +171,40 @@ def nearest_admissible_direction(model: SunLampModel, p_m: np.ndarray, s_L: np.n
 
 
 def sunlamp_outputs(model: SunLampModel, s_H, shadow: float, quat_H_T, p_L_mockup, quat_L_mockup) -> dict[str, Any]:
-    """Lamp pose, intensity and achievability for the current Sun direction, target and mock-up attitudes."""
-    s_H = np.asarray(s_H, float)
-    ns = float(np.linalg.norm(s_H))
+    """Lamp pose, intensity and achievability for the current Sun direction, target and mock-up attitudes.
+    Vectors as numpy arrays (sunlamp_values gives the same numbers as floats)."""
+    return {k: (np.array(v) if isinstance(v, tuple) else v)
+            for k, v in sunlamp_values(model, s_H, shadow, quat_H_T, p_L_mockup, quat_L_mockup)}
+
+
+def sunlamp_values(model: SunLampModel, s_H, shadow: float, quat_H_T, p_L_mockup,
+                   quat_L_mockup) -> list[tuple[str, Any]]:
+    """sunlamp_outputs as (port name, floats or tuple) pairs, on floats where the direction is achievable (the
+    adapter's per-step path; the search for the nearest admissible direction runs on numpy)."""
+    s = np.asarray(s_H, float).tolist()
+    ns = math.sqrt(s[0] * s[0] + s[1] * s[1] + s[2] * s[2])
     if not math.isfinite(ns) or ns < 1e-9:
-        raise RuntimeError(f"SunLamp: s_H {s_H.tolist()} is not a direction")
+        raise RuntimeError(f"SunLamp: s_H {s} is not a direction")
     shadow = float(shadow)
     if not math.isfinite(shadow):
         raise RuntimeError("SunLamp: shadow is not finite")
-    R_H_T = quaternion_to_rotation(unit_quaternion("quat_H_T", quat_H_T))
-    R_L_M = quaternion_to_rotation(unit_quaternion("quat_L_mockup", quat_L_mockup))
-    p_m = np.asarray(p_L_mockup, float)
-    s_L = R_L_M @ (R_H_T.T @ (s_H / ns))
+    R_H_T = fl.quat_to_rot(fl.unit_quat("quat_H_T", quat_H_T))
+    R_L_M = fl.quat_to_rot(fl.unit_quat("quat_L_mockup", quat_L_mockup))
+    p_m = tuple(np.asarray(p_L_mockup, float).tolist())
+    s_L = fl.rot_vec(R_L_M, fl.rot_t_vec(R_H_T, (s[0] / ns, s[1] / ns, s[2] / ns)))
     intervals = feasible_distances(model, p_m, s_L)
     if intervals:
         D = _nearest_distance(model, intervals)
-        p_lamp = p_m + D * s_L
+        p_lamp = (p_m[0] + D * s_L[0], p_m[1] + D * s_L[1], p_m[2] + D * s_L[2])
         err = 0.0
     else:
-        hit = nearest_admissible_direction(model, p_m, s_L)
+        hit = nearest_admissible_direction(model, np.array(p_m), np.array(s_L))
         if hit is None:
-            raise RuntimeError(f"SunLamp: no admissible lamp place at all around the mock-up at {p_m.tolist()}")
+            raise RuntimeError(f"SunLamp: no admissible lamp place at all around the mock-up at {list(p_m)}")
         d, D, err = hit
-        p_lamp = p_m + D * d
+        p_lamp = tuple((np.array(p_m) + D * d).tolist())
     lit = min(1.0, max(0.0, 1.0 - shadow))
-    return {"p_L_lamp": p_lamp, "quat_L_lamp": lamp_orientation(p_m - p_lamp), "s_L": s_L,
-            "intensity": lit * min(1.0, (D / model.d_full) ** 2), "achievable": bool(intervals),
-            "direction_error": err, "lamp_distance": D}
+    axis = (p_m[0] - p_lamp[0], p_m[1] - p_lamp[1], p_m[2] - p_lamp[2])
+    return [("p_L_lamp", p_lamp), ("quat_L_lamp", _lamp_quat_f(axis)), ("s_L", s_L),
+            ("intensity", lit * min(1.0, (D / model.d_full) ** 2)), ("achievable", bool(intervals)),
+            ("direction_error", float(err)), ("lamp_distance", float(D))]

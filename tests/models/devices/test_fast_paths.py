@@ -16,8 +16,9 @@ from models.rigid_body import quaternion_to_rotation, rotation_to_quaternion
 from models.ur_ik import flange_kinematics, pose, rigid_point, translation_z, ur_fk
 
 
-def _servo_run(monkeypatch, integrate, model_fn, commands, h, unlock_at=()):
+def _servo_run(monkeypatch, integrate, model_fn, commands, h, unlock_at=(), merge=False):
     monkeypatch.setattr(servo, "_integrate", integrate)
+    monkeypatch.setattr(servo, "MERGE", merge)
     m = model_fn()
     s = initial_state(m)
     rec = []
@@ -70,9 +71,37 @@ def test_servo_fast_integration_is_the_plain_loop_bit_for_bit(monkeypatch, case)
         assert any(r[5] for r in fast) and not fast[-1][5] and fast[-1][0] != fast[259][0]
 
 
+@pytest.mark.parametrize("case", range(8))
+def test_merged_sub_steps_equal_the_plain_ones_to_round_off(monkeypatch, case):
+    """Runs of sub-steps certified free of limits, taken as one step (servo.MERGE): every flag the same, positions
+    and speeds to round-off, the acceleration (over the last sub-step, 0.5 ms) to round-off / 0.5 ms."""
+    model_fn, cmds, h, unlock = _scenarios()[case]
+    merged = _servo_run(monkeypatch, servo._integrate, model_fn, cmds, h, unlock, merge=True)
+    plain = _servo_run(monkeypatch, servo._integrate_reference, model_fn, cmds, h, unlock)
+    assert [r[3:] for r in merged] == [r[3:] for r in plain]
+    for (x, v, a, *_), (x0, v0, a0, *_) in zip(merged, plain):
+        assert np.abs(np.subtract(x, x0)).max() < 1e-13
+        assert np.abs(np.subtract(v, v0)).max() < 1e-12
+        assert np.abs(np.subtract(a, a0)).max() < 1e-10
+
+
+def test_merging_takes_the_long_runs(monkeypatch):
+    """The UR10 step (8 ms, 16 sub-steps of 0.5 ms) tracking smoothly is two integrations, not 16."""
+    calls = []
+    plain = servo._integrate
+    monkeypatch.setattr(servo, "_integrate", lambda p, s, a, b: calls.append(b - a) or plain(p, s, a, b))
+    m = make_arm("ur10")
+    s = initial_state(m)
+    q0 = np.array(m.q0)
+    for k in range(50):
+        advance_arm(m, s, k * 0.008, 0.008, q0 + 0.01 * math.sin(0.1 * k))
+    assert len(calls) <= 2 * 50 + 4 and not s.limited
+
+
 def test_rail_fast_integration_is_the_plain_loop_bit_for_bit(monkeypatch):
     def run(integrate):
         monkeypatch.setattr(servo, "_integrate", integrate)
+        monkeypatch.setattr(servo, "MERGE", False)
         m = make_rail({"s0": 0.2})
         s = rail_initial_state(m)
         out = []
@@ -224,3 +253,60 @@ def test_ur_ik_nearest_is_nearest_solution_of_ur_ik(arm):
         assert got == want, n
         found += want[0] is not None
     assert found > 800
+
+
+def _sunlamp_outputs_numpy(model, s_H, shadow, quat_H_T, p_L_mockup, quat_L_mockup):
+    """sunlamp_outputs as first written, on numpy vectors."""
+    from models.devices.sunlamp import _nearest_distance, feasible_distances, lamp_orientation, \
+        nearest_admissible_direction
+    from models.params import unit_quaternion
+
+    s_H = np.asarray(s_H, float)
+    ns = float(np.linalg.norm(s_H))
+    R_H_T = quaternion_to_rotation(unit_quaternion("quat_H_T", quat_H_T))
+    R_L_M = quaternion_to_rotation(unit_quaternion("quat_L_mockup", quat_L_mockup))
+    p_m = np.asarray(p_L_mockup, float)
+    s_L = R_L_M @ (R_H_T.T @ (s_H / ns))
+    intervals = feasible_distances(model, p_m, s_L)
+    if intervals:
+        D = _nearest_distance(model, intervals)
+        p_lamp, err = p_m + D * s_L, 0.0
+    else:
+        d, D, err = nearest_admissible_direction(model, p_m, s_L)
+        p_lamp = p_m + D * d
+    lit = min(1.0, max(0.0, 1.0 - shadow))
+    return {"p_L_lamp": p_lamp, "quat_L_lamp": lamp_orientation(p_m - p_lamp), "s_L": s_L,
+            "intensity": lit * min(1.0, (D / model.d_full) ** 2), "achievable": bool(intervals),
+            "direction_error": err, "lamp_distance": D}
+
+
+def test_sunlamp_float_path_equals_the_numpy_form():
+    from models.devices.sunlamp import make_sunlamp, sunlamp_outputs
+
+    m = make_sunlamp()
+    rng = np.random.default_rng(9)
+    seen = set()
+    for k in range(300):
+        s_H = rng.normal(size=3)
+        if k % 50 == 0:
+            s_H = np.array([0.0, 0.0, 1.0 if k % 100 else -1.0])  # straight up or down: the vertical-axis branch
+        q_T, q_M = rng.normal(size=4), rng.normal(size=4) if k % 3 else np.array([0.0, 0.0, 0.0, 1.0])
+        p_m = np.array([3.0, 0.82, 1.0]) + rng.normal(0.0, 0.1, 3)
+        shadow = float(rng.uniform(-0.2, 1.2))
+        got = sunlamp_outputs(m, s_H, shadow, q_T, p_m, q_M)
+        want = _sunlamp_outputs_numpy(m, s_H, shadow, q_T, p_m, q_M)
+        assert got["achievable"] == want["achievable"]
+        seen.add(got["achievable"])
+        for key, v in want.items():
+            assert np.abs(np.asarray(got[key], float) - np.asarray(v, float)).max() < 1e-13, key
+    assert seen == {True, False}
+
+
+def test_lamp_orientation_on_floats():
+    from models.devices.sunlamp import _lamp_quat_f, lamp_orientation
+
+    rng = np.random.default_rng(4)
+    axes = list(rng.normal(size=(100, 3))) + [np.array([0.0, 0.0, -2.0]), np.array([0.0, 0.0, 0.5]),
+                                              np.array([1e-12, 0.0, -1.0])]
+    for a in axes:
+        assert np.abs(np.array(_lamp_quat_f(tuple(a))) - lamp_orientation(a)).max() < 1e-15
