@@ -9,7 +9,7 @@ import numpy as np
 import pinocchio as pin
 
 from models.chaser_model import MODES, ChaserModel, ChaserParams, build_model, load_params  # noqa: F401 (re-export)
-from models.chaser_native import compiled_step, compiled_tcp, usable
+from models.chaser_native import MAX_ROTATION_PER_STEP, compiled_step, compiled_tcp, usable  # noqa: F401
 
 # Layout of q (nq = 16) and v (nv = 15), pinocchio order:
 #   q = [p_H_B (3), quat_H_B (4, scalar-last), wheel angles (3), arm joints (6)]
@@ -202,15 +202,20 @@ def simulate(cm: ChaserModel, data: ChaserData, q: np.ndarray, v: np.ndarray, t:
     n = max(1, math.ceil(duration / dt - 1e-9))
     h = duration / n
     locked = _locked_dofs(cm, mode, lock_arm)
-    ev = (lambda u, s: u(s) if callable(u) else u)
     native = _native(cm, data) if not locked else None
+    held = not (callable(tau_arm) or callable(tau_rw) or callable(wrench_base_B) or callable(wrench_E_H))
+    ta, tr, wb, we = tau_arm, tau_rw, wrench_base_B, wrench_E_H
+    w2_max = (MAX_ROTATION_PER_STEP / h) ** 2  # usable(): |omega_base|^2 <= this
     for i in range(n):
-        s = t + i * h
-        tau = _generalized_forces_floats(cm, v, mode, ev(tau_arm, s), ev(tau_rw, s), ev(wrench_base_B, s))
-        if native is not None and usable(locked, v, h):  # the same RK4 step, compiled (models.chaser_native)
-            q_new, v_new = native.step(q, v, tau, ev(wrench_E_H, s), h)
+        if not held:
+            s = t + i * h
+            ta, tr, wb, we = (u(s) if callable(u) else u for u in (tau_arm, tau_rw, wrench_base_B, wrench_E_H))
+        tau = _generalized_forces_floats(cm, v, mode, ta, tr, wb)
+        w0, w1, w2 = float(v[3]), float(v[4]), float(v[5])
+        if native is not None and w0 * w0 + w1 * w1 + w2 * w2 <= w2_max:  # usable(): the same RK4, compiled
+            q_new, v_new = native.step(q, v, tau, we, h)
         else:
-            q_new, v_new = step(cm, data, q, v, h, tau, ev(wrench_E_H, s), locked)
+            q_new, v_new = step(cm, data, q, v, h, tau, we, locked)
         if work is not None:
             work[0] += 0.5 * h * float(tau @ (v + v_new))
         q, v = q_new, v_new
@@ -234,13 +239,26 @@ def _locked_by_flags(mode: int, lock_arm: bool) -> tuple:
     return locked_dofs(ChaserModel, mode, lock_arm)
 
 
+_NEG: dict[int, tuple] = {}
+
+
+def _neg(lim: np.ndarray) -> np.ndarray:
+    """-lim, made once per limit array (the arm clip's lower bound)."""
+    hit = _NEG.get(id(lim))
+    if hit is None or hit[0] is not lim:
+        hit = _NEG[id(lim)] = (lim, -lim)
+    return hit[1]
+
+
 def _generalized_forces_floats(cm: ChaserModel, v: np.ndarray, mode: int, tau_arm, tau_rw=None,
                                wrench_base_B=None) -> np.ndarray:
     """generalized_forces with the wheel part on plain floats: the same numbers exactly, ~2.5x faster per step."""
     p = cm.params
     tau = np.zeros(cm.pin_model.nv)
     lim = cm.arm_tau_max
-    tau[cm.v_arm] = np.minimum(np.maximum(tau_arm, -lim), lim)
+    arm = tau[cm.v_arm]
+    np.maximum(tau_arm, _neg(lim), out=arm)
+    np.minimum(arm, lim, out=arm)
     if mode != FREE_FLOATING and tau_rw is not None:
         m, w_max = p.rw_tau_max, p.rw_speed_max
         t0, t1, t2 = np.asarray(tau_rw, float).tolist()
