@@ -200,6 +200,19 @@ class LabMappingState:
 # ------------------------------------------------------------------------------------------------- helpers
 
 def _pose_of(p, quat, name: str) -> np.ndarray:
+    """pose(quaternion_to_rotation(unit_quaternion(name, quat)), p), the same floats, without the numpy calls per
+    element: the norm is np.linalg.norm's own sqrt(q . q), the rotation the same expressions on floats; a quaternion
+    that unit_quaternion refuses goes through it for its error."""
+    q = np.array(quat, dtype=float).reshape(-1)
+    if q.shape == (4,):
+        nq = math.sqrt(q.dot(q))
+        if 1e-6 <= nq < math.inf:
+            x, y, z, w = (q / nq).tolist()
+            px, py, pz = np.asarray(p, float).reshape(-1).tolist()
+            return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w), px],
+                             [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w), py],
+                             [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y), pz],
+                             [0.0, 0.0, 0.0, 1.0]])
     return pose(quaternion_to_rotation(unit_quaternion(name, quat)), np.asarray(p, float))
 
 

@@ -310,3 +310,22 @@ def test_lamp_orientation_on_floats():
                                               np.array([1e-12, 0.0, -1.0])]
     for a in axes:
         assert np.abs(np.array(_lamp_quat_f(tuple(a))) - lamp_orientation(a)).max() < 1e-15
+
+
+def test_lab_mapping_pose_of_is_the_numpy_pose_bit_for_bit():
+    """models.hybrid._pose_of (the lab mapping's 6 input poses per call) equals pose(quaternion_to_rotation(
+    unit_quaternion(...)), p) exactly, views into a flat array included, and refuses what unit_quaternion refuses."""
+    from models.hybrid import _pose_of
+    from models.params import unit_quaternion
+
+    rng = np.random.default_rng(1)
+    flat = rng.normal(size=4000)
+    for k in range(0, 3990, 7):
+        q, p = flat[k:k + 4] * rng.uniform(0.3, 3.0), flat[k + 4:k + 7]
+        assert np.array_equal(_pose_of(p, q, "q"), pose(quaternion_to_rotation(unit_quaternion("q", q)), p))
+        assert np.array_equal(_pose_of(p, flat[k:k + 4], "q"),
+                              pose(quaternion_to_rotation(unit_quaternion("q", flat[k:k + 4])), p))
+    for bad in ([0.0, 0.0, 0.0, 0.0], [math.nan, 0.0, 0.0, 1.0], [1.0, 2.0, 3.0], [math.inf, 0.0, 0.0, 1.0]):
+        with pytest.raises(InvalidParameter) as e:
+            _pose_of([0.0, 0.0, 0.0], bad, "quat_x")
+        assert e.value.parameter == "quat_x"
