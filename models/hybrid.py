@@ -87,6 +87,17 @@ class LabMappingModel:
     # derived constants of the UR5e-on-rail inverse: flange p in the UR5e base = R_c^T (p_L - s e_x - p_c)
     Rc_T: np.ndarray = field(default=None)
     dpds: tuple[float, float, float] = field(default=None)
+    # constant transforms of lab_targets, computed once: T_T_G^-1, T_F10_T^-1, Tz(-tcp5), 1 - anchor_weight
+    T_G_T: np.ndarray = field(init=False, default=None)
+    T_T_F10: np.ndarray = field(init=False, default=None)
+    T_E_F5: np.ndarray = field(init=False, default=None)
+    anchor_weight_G: np.ndarray = field(init=False, default=None)
+
+    def __post_init__(self):
+        object.__setattr__(self, "T_G_T", inverse(self.T_T_G))
+        object.__setattr__(self, "T_T_F10", inverse(self.T_F10_T))
+        object.__setattr__(self, "T_E_F5", translation_z(-self.tcp5))
+        object.__setattr__(self, "anchor_weight_G", 1.0 - self.anchor_weight)
 
 
 def default_lab_mapping_parameters() -> dict[str, Any]:
@@ -218,8 +229,7 @@ def _pose_of(p, quat, name: str) -> np.ndarray:
 
 def virtual_base(model: LabMappingModel, p_B_E: np.ndarray, p_B_G: np.ndarray) -> np.ndarray:
     """T_L_B: the virtual chaser base in the lab for the current TCP and fixture positions in B."""
-    w = model.anchor_weight
-    m = w * (model.R_L_B @ p_B_E) + (1.0 - w) * (model.R_L_B @ p_B_G)
+    m = model.anchor_weight * (model.R_L_B @ p_B_E) + model.anchor_weight_G * (model.R_L_B @ p_B_G)
     return pose(model.R_L_B, model.anchor_L - m)
 
 
@@ -228,8 +238,8 @@ def lab_targets(model: LabMappingModel, T_B_E: np.ndarray, T_B_G: np.ndarray) ->
     T_L_B = virtual_base(model, T_B_E[:3, 3], T_B_G[:3, 3])
     T_L_E = T_L_B @ T_B_E
     T_L_G = T_L_B @ T_B_G
-    T_L_T = T_L_G @ inverse(model.T_T_G)
-    return T_L_B, T_L_E, T_L_G, T_L_T, T_L_E @ translation_z(-model.tcp5), T_L_T @ inverse(model.T_F10_T)
+    T_L_T = T_L_G @ model.T_G_T
+    return T_L_B, T_L_E, T_L_G, T_L_T, T_L_E @ model.T_E_F5, T_L_T @ model.T_T_F10
 
 
 def ur5e_base(model: LabMappingModel, s: float) -> np.ndarray:
