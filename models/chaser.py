@@ -9,7 +9,8 @@ import numpy as np
 import pinocchio as pin
 
 from models.chaser_model import MODES, ChaserModel, ChaserParams, build_model, load_params  # noqa: F401 (re-export)
-from models.chaser_native import MAX_ROTATION_PER_STEP, compiled_step, compiled_tcp, usable  # noqa: F401
+from models.chaser_native import (MAX_ROTATION_PER_STEP, compiled_momentum, compiled_step,  # noqa: F401
+                                  compiled_tcp, usable)
 
 # Layout of q (nq = 16) and v (nv = 15), pinocchio order:
 #   q = [p_H_B (3), quat_H_B (4, scalar-last), wheel angles (3), arm joints (6)]
@@ -31,6 +32,8 @@ class ChaserData:
         self.native_for = None  # the ChaserModel it was made for (its numbers are in the step's parameters)
         self.tcp = None         # CompiledTCP for tcp_for, made on the first observe_tcp_into()
         self.tcp_for = None
+        self.momentum = None    # CompiledMomentum for momentum_for, made on the first observe_momentum_into()
+        self.momentum_for = None
 
 
 def create_data(cm: ChaserModel) -> ChaserData:
@@ -404,7 +407,14 @@ def observe_kinematics_into(cm: ChaserModel, data: ChaserData, q: np.ndarray, v:
 
 def observe_momentum_into(cm: ChaserModel, data: ChaserData, q: np.ndarray, v: np.ndarray, y) -> None:
     """The MOMENTUM_OUTPUTS of observe_into: system COM, momentum, generalized Jacobian and kinetic energy (the
-    centroidal map and momentum with the COM, joint Jacobians, kinetic energy, from one kinematics pass)."""
+    centroidal map and momentum with the COM, joint Jacobians, kinetic energy, from one kinematics pass). Compiled
+    where it can be (models.chaser_native.build_momentum_function: the same quantities as the bodies' sums, equal to
+    round-off)."""
+    if data.momentum_for is not cm:
+        data.momentum, data.momentum_for = compiled_momentum(cm), cm
+    if data.momentum is not None:
+        data.momentum.into(q, v, y)
+        return
     model, d = cm.pin_model, data.pin
     pin.forwardKinematics(model, d, q, v)  # oMi, joint velocities
     pin.ccrba(model, d, q, v)              # Ag, hg, com[0]

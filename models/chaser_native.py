@@ -374,6 +374,64 @@ def build_tcp_function() -> ca.Function:
                        ["q", "v", "par", "qpar"], ["p_H_E", "quat_H_E", "v_E_H"])
 
 
+def _kinematics(q, v, par, bodies):
+    """World placements (R, p) and local twists of the 10 bodies, pinocchio's joint order and conventions."""
+    Rw, pw, vel, Rl_all = [None] * 10, [None] * 10, [None] * 10, [None] * 10
+    Rw[0], pw[0], vel[0] = _quat_to_rot(q[3], q[4], q[5], q[6]), q[0:3], v[0:6]
+    for i in range(1, 10):
+        Rp, pp, _Y = bodies[i]
+        k = 0 if i == 1 else (1 if i == 2 else 2)
+        Rl = Rp @ _rot_axis(k, q[6 + i])
+        par_i = _PARENTS[i] - 1
+        vp = vel[par_i]
+        RT = Rl.T
+        ang = RT @ vp[3:6]
+        lin = RT @ (vp[0:3] - ca.cross(pp, vp[3:6]))
+        ang_k = [ang[0], ang[1], ang[2]]
+        ang_k[k] = ang_k[k] + v[5 + i]
+        vel[i] = ca.vertcat(lin, ca.vertcat(*ang_k))
+        Rw[i] = Rw[par_i] @ Rl
+        pw[i] = pw[par_i] + Rw[par_i] @ pp
+        Rl_all[i] = Rl
+    return Rw, pw, vel
+
+
+def build_momentum_function() -> ca.Function:
+    """chaser_momentum(q[16], v[15], par[N_PAR]) -> (p_H_com[3], h_lin_H[3], h_ang_H[3], gjm[36], kinetic_energy[1]):
+    the MOMENTUM_OUTPUTS of observe(). Centroidal momentum as the bodies' sum (COM velocity, spin about each COM),
+    its map A = dh/dv (exact: h is linear in v), the TCP Jacobian J = d twist_E / dv, gjm = J_m - J_b A_b^-1 A_m
+    (row-major, as observe() writes it), kinetic energy as the bodies' sum."""
+    q, v, par = ca.SX.sym("q", 16), ca.SX.sym("v", 15), ca.SX.sym("par", N_PAR)
+    bodies = _bodies(par)
+    Rw, pw, vel = _kinematics(q, v, par, bodies)
+    M, mc = 0.0, ca.SX.zeros(3)
+    parts = []
+    for i in range(10):
+        o = i * _PER_JOINT
+        m, lever = par[o + 12], par[o + 13:o + 16]
+        Ic = ca.reshape(par[o + 16:o + 25], 3, 3).T
+        c = pw[i] + Rw[i] @ lever
+        w = vel[i][3:6]
+        vc = Rw[i] @ (vel[i][0:3] + ca.cross(w, lever))
+        M, mc = M + m, mc + m * c
+        parts.append((m, c, vc, Rw[i] @ (Ic @ w), w, Ic))
+    com = mc / M
+    h_lin, h_ang, ke = ca.SX.zeros(3), ca.SX.zeros(3), 0.0
+    for m, c, vc, spin, w, Ic in parts:
+        h_lin = h_lin + m * vc
+        h_ang = h_ang + ca.cross(c - com, m * vc) + spin
+        ke = ke + 0.5 * m * ca.dot(vc, vc) + 0.5 * ca.dot(w, Ic @ w)
+    p_E_loc = par[10 * _PER_JOINT:10 * _PER_JOINT + 3]
+    R9, w9 = Rw[9], vel[9][3:6]
+    tw_E = ca.vertcat(R9 @ (vel[9][0:3] + ca.cross(w9, p_E_loc)), R9 @ w9)
+    A = ca.jacobian(ca.vertcat(h_lin, h_ang), v)
+    J = ca.jacobian(tw_E, v)
+    x = ca.solve(A[:, 0:6], A[:, 9:15])
+    gjm = J[:, 9:15] - J[:, 0:6] @ x
+    return ca.Function("chaser_momentum", [q, v, par], [com, h_lin, h_ang, ca.reshape(gjm.T, 36, 1), ke],
+                       ["q", "v", "par"], ["p_H_com", "h_lin_H", "h_ang_H", "gjm", "kinetic_energy"])
+
+
 class CompiledTCP:
     """`into(q, v, y)`: the TCP pose and twist of observe() written into y["p_H_E"], y["quat_H_E"], y["v_E_H"]."""
 
@@ -398,6 +456,33 @@ def compiled_tcp(cm, compile_if_missing: bool = True) -> CompiledTCP | None:
     fn = native.load("chaser_tcp", __file__, build_tcp_function, (16, 15, N_PAR, N_QPAR), (3, 4, 6),
                      compile_if_missing)
     return CompiledTCP(cm, fn) if fn is not None else None
+
+
+class CompiledMomentum:
+    """`into(q, v, y)`: the MOMENTUM_OUTPUTS of observe() written into y."""
+
+    def __init__(self, cm, fn):
+        self._fn = fn
+        self.q, self.v, par = fn.inputs
+        par[:] = pack_params(cm)
+        self._out = list(zip(("p_H_com", "h_lin_H", "h_ang_H", "gjm", "kinetic_energy"), fn.outputs))
+
+    def into(self, q, v, y) -> None:
+        self.q[:], self.v[:] = q, v
+        self._fn.run()
+        for name, a in self._out:
+            y[name][:] = a
+
+
+def compiled_momentum(cm, compile_if_missing: bool = True) -> CompiledMomentum | None:
+    """The compiled momentum observation for this model; None where it cannot serve (as compiled_step)."""
+    from models import native
+
+    if os.environ.get("HILS_CHASER_NATIVE", "1") == "0" or not supported(cm):
+        return None
+    fn = native.load("chaser_momentum", __file__, build_momentum_function, (16, 15, N_PAR), (3, 3, 3, 36, 1),
+                     compile_if_missing)
+    return CompiledMomentum(cm, fn) if fn is not None else None
 
 
 # ----------------------------------------------------------------------------------------------- the compiled step

@@ -25,6 +25,7 @@ CFLAGS = ("-O2", "-shared", "-fPIC")  # plain optimisation: no -ffast-math (it w
 # name -> (defining module, its function that builds the CasADi Function of that name)
 KERNELS = {"chaser_rk4": ("models.chaser_native", "build_function"),
            "chaser_tcp": ("models.chaser_native", "build_tcp_function"),
+           "chaser_momentum": ("models.chaser_native", "build_momentum_function"),
            "target_rk4": ("models.target_native", "build_function")}
 
 

@@ -174,3 +174,23 @@ def test_compiled_tcp_observation_equals_pinocchio(cm, native, monkeypatch):
             assert np.abs(a[name] - b[name]).max() < 1e-15 * max(1.0, np.abs(a[name]).max()) * 4, name
         assert b["quat_H_E"][3] >= 0.0
     assert ref_data.tcp is None
+
+
+def test_compiled_momentum_observation_equals_pinocchio(cm, native, monkeypatch):
+    """observe_momentum_into's compiled form (bodies' sums, A = dh/dv, J = d twist_E/dv, gjm by a 6x6 solve) against
+    its pinocchio form (ccrba, joint Jacobians, LAPACK solve): 1e-14 relative."""
+    k = cn.compiled_momentum(cm)
+    assert k is not None
+    rng = np.random.default_rng(17)
+    monkeypatch.setenv("HILS_CHASER_NATIVE", "0")
+    ref_data = ch.create_data(cm)
+    for _ in range(100):
+        q = pin.randomConfiguration(cm.pin_model, -np.ones(16), np.ones(16))
+        v = rng.standard_normal(15)
+        a = {n: np.empty(s) for n, s in ch._OUTPUT_SIZES.items()}
+        b = {n: np.empty(s) for n, s in ch._OUTPUT_SIZES.items()}
+        ch.observe_momentum_into(cm, ref_data, q, v, a)
+        k.into(q, v, b)
+        for name in ch.MOMENTUM_OUTPUTS:
+            assert np.abs(a[name] - b[name]).max() < 1e-14 * max(1.0, np.abs(a[name]).max()), name
+    assert ref_data.momentum is None
