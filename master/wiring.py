@@ -135,6 +135,9 @@ class Wiring:
                 key = (r.slave, r.name)
                 need = 1 if f"{self.names[r.slave]}.{r.name}" in watch else int(record_period)
                 self.period[key] = math.gcd(self.period.get(key, 0), need)
+            for key in self.period:  # a slave with step multiple m > 1 is read in full at its steps' ends: one group
+                if int(multiples[key[0]]) > 1:
+                    self.period[key] = 1
         per_slave: list[list[Scalar]] = []
         for i, s in enumerate(self.slaves):
             extra = [r for r in recorded if r.slave == i and (i, r.name) not in seen]

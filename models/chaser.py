@@ -9,8 +9,8 @@ import numpy as np
 import pinocchio as pin
 
 from models.chaser_model import MODES, ChaserModel, ChaserParams, build_model, load_params  # noqa: F401 (re-export)
-from models.chaser_native import (MAX_ROTATION_PER_STEP, compiled_momentum, compiled_step,  # noqa: F401
-                                  compiled_tcp, usable)
+from models.chaser_native import (MAX_ROTATION_PER_STEP, compiled_kinematics, compiled_momentum,  # noqa: F401
+                                  compiled_step, compiled_tcp, usable)
 
 # Layout of q (nq = 16) and v (nv = 15), pinocchio order:
 #   q = [p_H_B (3), quat_H_B (4, scalar-last), wheel angles (3), arm joints (6)]
@@ -34,6 +34,8 @@ class ChaserData:
         self.tcp_for = None
         self.momentum = None    # CompiledMomentum for momentum_for, made on the first observe_momentum_into()
         self.momentum_for = None
+        self.kinematics = None  # CompiledKinematics for kinematics_for, made on the first observe_kinematics_into()
+        self.kinematics_for = None
 
 
 def create_data(cm: ChaserModel) -> ChaserData:
@@ -388,7 +390,13 @@ def observe_tcp_into(cm: ChaserModel, data: ChaserData, q: np.ndarray, v: np.nda
 
 
 def observe_kinematics_into(cm: ChaserModel, data: ChaserData, q: np.ndarray, v: np.ndarray, y) -> None:
-    """The KINEMATIC_OUTPUTS of observe_into: pose and twist of B, E relative to B, joints and wheels."""
+    """The KINEMATIC_OUTPUTS of observe_into: pose and twist of B, E relative to B, joints and wheels. Compiled where
+    it can be (models.chaser_native.build_kinematics_function, equal to round-off)."""
+    if data.kinematics_for is not cm:
+        data.kinematics, data.kinematics_for = compiled_kinematics(cm), cm
+    if data.kinematics is not None:
+        data.kinematics.into(q, v, y)
+        return
     model, d = cm.pin_model, data.pin
     pin.forwardKinematics(model, d, q, v)  # oMi, joint velocities
     oME = pin.updateFramePlacement(model, d, cm.frame_E)

@@ -432,6 +432,66 @@ def build_momentum_function() -> ca.Function:
                        ["q", "v", "par"], ["p_H_com", "h_lin_H", "h_ang_H", "gjm", "kinetic_energy"])
 
 
+def build_kinematics_function() -> ca.Function:
+    """chaser_kinematics(q[16], v[15], par[N_PAR], qpar[N_QPAR]) -> (v_B_H[6], p_B_E[3], quat_B_E[4]): the base twist
+    in H and the TCP relative to the base (quaternion product along the arm, w >= 0), what observe() reports beside
+    the copies of q and v (p_H_B, quat_H_B, q_arm, dq_arm, w_rw)."""
+    q, v = ca.SX.sym("q", 16), ca.SX.sym("v", 15)
+    par, qpar = ca.SX.sym("par", N_PAR), ca.SX.sym("qpar", N_QPAR)
+    bodies = _bodies(par)
+    R0 = _quat_to_rot(q[3], q[4], q[5], q[6])
+    R, p = ca.SX.eye(3), ca.SX.zeros(3)
+    quat = (0.0, 0.0, 0.0, 1.0)
+    for n, j in enumerate(range(5, 11)):
+        Rp, pp, _Y = bodies[j - 1]
+        th = q[7 + (j - 2)]
+        p = p + R @ pp
+        R = R @ (Rp @ _rot_axis(2, th))
+        quat = _quat_mul(_quat_mul(quat, tuple(qpar[4 * n + k] for k in range(4))),
+                         (0.0, 0.0, ca.sin(0.5 * th), ca.cos(0.5 * th)))
+    quat = _quat_mul(quat, tuple(qpar[24 + k] for k in range(4)))
+    sign = ca.if_else(quat[3] < 0.0, -1.0, 1.0)
+    p_E_loc = par[10 * _PER_JOINT:10 * _PER_JOINT + 3]
+    v_B = ca.vertcat(R0 @ v[0:3], R0 @ v[3:6])
+    return ca.Function("chaser_kinematics", [q, v, par, qpar],
+                       [v_B, p + R @ p_E_loc, ca.vertcat(*[sign * c for c in quat])],
+                       ["q", "v", "par", "qpar"], ["v_B_H", "p_B_E", "quat_B_E"])
+
+
+class CompiledKinematics:
+    """`into(q, v, y)`: the KINEMATIC_OUTPUTS of observe() written into y."""
+
+    def __init__(self, cm, fn):
+        self._fn = fn
+        self.q, self.v, par, qpar = fn.inputs
+        par[:], qpar[:] = pack_params(cm), pack_quaternions(cm)
+        self.vB, self.pBE, self.qBE = fn.outputs
+        self._q_arm, self._v_arm, self._v_rw = cm.q_arm, cm.v_arm, cm.v_rw
+
+    def into(self, q, v, y) -> None:
+        self.q[:], self.v[:] = q, v
+        self._fn.run()
+        y["p_H_B"][:] = q[0:3]
+        y["quat_H_B"][:] = q[3:7]
+        y["v_B_H"][:] = self.vB
+        y["q_arm"][:] = q[self._q_arm]
+        y["dq_arm"][:] = v[self._v_arm]
+        y["w_rw"][:] = v[self._v_rw]
+        y["p_B_E"][:] = self.pBE
+        y["quat_B_E"][:] = self.qBE
+
+
+def compiled_kinematics(cm, compile_if_missing: bool = True) -> CompiledKinematics | None:
+    """The compiled kinematics observation for this model; None where it cannot serve (as compiled_step)."""
+    from models import native
+
+    if os.environ.get("HILS_CHASER_NATIVE", "1") == "0" or not supported(cm):
+        return None
+    fn = native.load("chaser_kinematics", __file__, build_kinematics_function, (16, 15, N_PAR, N_QPAR), (6, 3, 4),
+                     compile_if_missing)
+    return CompiledKinematics(cm, fn) if fn is not None else None
+
+
 class CompiledTCP:
     """`into(q, v, y)`: the TCP pose and twist of observe() written into y["p_H_E"], y["quat_H_E"], y["v_E_H"]."""
 

@@ -26,6 +26,7 @@ CFLAGS = ("-O2", "-shared", "-fPIC")  # plain optimisation: no -ffast-math (it w
 KERNELS = {"chaser_rk4": ("models.chaser_native", "build_function"),
            "chaser_tcp": ("models.chaser_native", "build_tcp_function"),
            "chaser_momentum": ("models.chaser_native", "build_momentum_function"),
+           "chaser_kinematics": ("models.chaser_native", "build_kinematics_function"),
            "target_rk4": ("models.target_native", "build_function")}
 
 

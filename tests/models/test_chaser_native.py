@@ -194,3 +194,24 @@ def test_compiled_momentum_observation_equals_pinocchio(cm, native, monkeypatch)
         for name in ch.MOMENTUM_OUTPUTS:
             assert np.abs(a[name] - b[name]).max() < 1e-14 * max(1.0, np.abs(a[name]).max()), name
     assert ref_data.momentum is None
+
+
+def test_compiled_kinematics_observation_equals_pinocchio(cm, native, monkeypatch):
+    """observe_kinematics_into's compiled form against its pinocchio form: copies exact, the rest 1e-15 relative."""
+    k = cn.compiled_kinematics(cm)
+    assert k is not None
+    rng = np.random.default_rng(19)
+    monkeypatch.setenv("HILS_CHASER_NATIVE", "0")
+    ref_data = ch.create_data(cm)
+    for _ in range(200):
+        q = pin.randomConfiguration(cm.pin_model, -np.ones(16), np.ones(16))
+        v = rng.standard_normal(15)
+        a = {n: np.empty(s) for n, s in ch._OUTPUT_SIZES.items()}
+        b = {n: np.empty(s) for n, s in ch._OUTPUT_SIZES.items()}
+        ch.observe_kinematics_into(cm, ref_data, q, v, a)
+        k.into(q, v, b)
+        for name in ch.KINEMATIC_OUTPUTS:
+            assert np.abs(a[name] - b[name]).max() < 4e-15 * max(1.0, np.abs(a[name]).max()), name
+        for name in ("p_H_B", "quat_H_B", "q_arm", "dq_arm", "w_rw"):
+            assert np.array_equal(a[name], b[name])
+    assert ref_data.kinematics is None
