@@ -162,6 +162,29 @@ def flange_kinematics(kin: URKinematics, q: Sequence[float], dq: Sequence[float]
     v_{o_i} = v_{o_{i-1}} + w_i x r, a_{o_i} = a_{o_{i-1}} + dw_i x r + w_i x (w_i x r), r = o_i - o_{i-1}."""
     frames = ur_frames(kin, q)
     o, _, zs = frames
+    # the recursion with the cross products written out (the same expressions as _cross, in the same order)
+    w0 = w1 = w2 = dw0 = dw1 = dw2 = v0 = v1 = v2 = a0 = a1 = a2 = 0.0
+    for i in range(6):
+        z0, z1, z2 = zs[i]
+        qd, qdd = dq[i], ddq[i]
+        dw0, dw1, dw2 = (dw0 + qdd * z0 + qd * (w1 * z2 - w2 * z1), dw1 + qdd * z1 + qd * (w2 * z0 - w0 * z2),
+                         dw2 + qdd * z2 + qd * (w0 * z1 - w1 * z0))
+        w0, w1, w2 = w0 + qd * z0, w1 + qd * z1, w2 + qd * z2
+        oa, ob = o[i], o[i + 1]
+        r0, r1, r2 = ob[0] - oa[0], ob[1] - oa[1], ob[2] - oa[2]
+        wr0, wr1, wr2 = w1 * r2 - w2 * r1, w2 * r0 - w0 * r2, w0 * r1 - w1 * r0
+        v0, v1, v2 = v0 + wr0, v1 + wr1, v2 + wr2
+        a0, a1, a2 = (a0 + (dw1 * r2 - dw2 * r1) + (w1 * wr2 - w2 * wr1),
+                      a1 + (dw2 * r0 - dw0 * r2) + (w2 * wr0 - w0 * wr2),
+                      a2 + (dw0 * r1 - dw1 * r0) + (w0 * wr1 - w1 * wr0))
+    return frames, (v0, v1, v2), (a0, a1, a2), (w0, w1, w2), (dw0, dw1, dw2)
+
+
+def _flange_kinematics_reference(kin: URKinematics, q: Sequence[float], dq: Sequence[float],
+                                 ddq: Sequence[float]) -> tuple[tuple, tuple, tuple, tuple, tuple]:
+    """flange_kinematics as first written (with _cross); the written-out form is tested against it bit for bit."""
+    frames = ur_frames(kin, q)
+    o, _, zs = frames
     w = dw = v = a = (0.0, 0.0, 0.0)
     for i in range(6):
         z = zs[i]

@@ -51,7 +51,7 @@ class URArmModel:
     T_F_T: np.ndarray | None  # UR10: the held mock-up body T in the flange frame
     T_T_G: np.ndarray | None = None  # UR10: the mock-up's grasp fixture G in its body frame
     # the same placement as floats for the per-step outputs: R_L_base, p_L_base0 (rows / 3-tuple), and per output
-    # frame X (flange, tcp; UR10: mockup, fixture) its (prefix, R_F_X or None for identity, p_F_X) on the flange
+    # frame X (flange, tcp; UR10: mockup, fixture) its (port names p/quat/v/a_L_X, R_F_X or None for identity, p_F_X)
     R_L_base: tuple = None
     p_L_base0: tuple = None
     frames: tuple = ()
@@ -112,7 +112,8 @@ def make_arm(name: str, params: Mapping[str, Any] | None = None) -> URArmModel:
     frames = [("flange", np.eye(4)), ("tcp", translation_z(tcp))]
     if T_F_T is not None:
         frames += [("mockup", T_F_T), ("fixture", T_F_T @ T_T_G)]
-    frames = tuple((n, None if np.array_equal(T[:3, :3], np.eye(3)) else as_rot(T), as_vec(T[:3, 3])) for n, T in frames)
+    frames = tuple((tuple(f"{k}_L_{n}" for k in ("p", "quat", "v", "a")),
+                    None if np.array_equal(T[:3, :3], np.eye(3)) else as_rot(T), as_vec(T[:3, 3])) for n, T in frames)
     return URArmModel(name, kin, servo, tuple(q0.tolist()), gain, la, latency, base, name == "ur5e", tcp, T_F_T, T_T_G,
                       as_rot(base), as_vec(base[:3, 3]), frames)
 
@@ -163,14 +164,19 @@ def arm_values(model: URArmModel, state: StreamedServoState, rail_s: float = 0.0
     p_LF = (p[0] + pb[0], p[1] + pb[1], p[2] + pb[2])
     w_L, dw_L = rot_vec(R_LB, w), rot_vec(R_LB, dw)
     out: list[tuple[str, Any]] = [("q", tuple(q)), ("dq", tuple(dq)), ("ddq", tuple(ddq))]
-    for prefix, R_FX, p_FX in model.frames:
+    quat_F = None
+    for names, R_FX, p_FX in model.frames:
         p = rot_vec(R_LF, p_FX)
         vp, ap = rigid_point(v, a, w, dw, rot_vec(R_BF, p_FX))
         vl, al = rot_vec(R_LB, vp), rot_vec(R_LB, ap)
-        out.append((f"p_L_{prefix}", (p[0] + p_LF[0], p[1] + p_LF[1], p[2] + p_LF[2])))
-        out.append((f"quat_L_{prefix}", rot_to_quat(R_LF if R_FX is None else rot_mul(R_LF, R_FX))))
-        out.append((f"v_L_{prefix}", (vl[0] + bv, vl[1], vl[2]) + w_L))
-        out.append((f"a_L_{prefix}", (al[0] + ba, al[1], al[2]) + dw_L))
+        if R_FX is None:  # the flange's axes (flange, tcp): one quaternion
+            if quat_F is None:
+                quat_F = rot_to_quat(R_LF)
+            quat = quat_F
+        else:
+            quat = rot_to_quat(rot_mul(R_LF, R_FX))
+        out += ((names[0], (p[0] + p_LF[0], p[1] + p_LF[1], p[2] + p_LF[2])), (names[1], quat),
+                (names[2], (vl[0] + bv, vl[1], vl[2]) + w_L), (names[3], (al[0] + ba, al[1], al[2]) + dw_L))
     stopped = state.stopped if model.servo.halt_on_fault else bool(state.step_fault)
     out.append(("protective_stop", bool(stopped)))
     out.append(("fault_code", int(state.fault if model.servo.halt_on_fault else state.step_fault)))

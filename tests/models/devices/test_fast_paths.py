@@ -329,3 +329,14 @@ def test_lab_mapping_pose_of_is_the_numpy_pose_bit_for_bit():
         with pytest.raises(InvalidParameter) as e:
             _pose_of([0.0, 0.0, 0.0], bad, "quat_x")
         assert e.value.parameter == "quat_x"
+
+
+@pytest.mark.parametrize("arm", ["ur5e", "ur10"])
+def test_flange_kinematics_written_out_is_the_loop_bit_for_bit(arm):
+    from models.ur_ik import _flange_kinematics_reference, lab_arm
+
+    k = lab_arm(arm)
+    rng = np.random.default_rng(8)
+    for q, dq, ddq in zip(rng.uniform(-7.0, 7.0, (500, 6)).tolist(), rng.normal(size=(500, 6)).tolist(),
+                          rng.normal(size=(500, 6)).tolist()):
+        assert flange_kinematics(k, q, dq, ddq) == _flange_kinematics_reference(k, q, dq, ddq)
