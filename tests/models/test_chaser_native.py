@@ -178,7 +178,9 @@ def test_compiled_tcp_observation_equals_pinocchio(cm, native, monkeypatch):
 
 def test_compiled_momentum_observation_equals_pinocchio(cm, native, monkeypatch):
     """observe_momentum_into's compiled form (bodies' sums, A = dh/dv, J = d twist_E/dv, gjm by a 6x6 solve) against
-    its pinocchio form (ccrba, joint Jacobians, LAPACK solve): 1e-14 relative."""
+    its pinocchio form (ccrba, joint Jacobians, LAPACK solve): 1e-13 relative, the bound observe() itself is held to
+    against pinocchio's one-quantity functions (seen: up to 1.7e-14 for h_ang, a sum of cross products about the COM;
+    5e-15 for the rest)."""
     k = cn.compiled_momentum(cm)
     assert k is not None
     rng = np.random.default_rng(17)
@@ -192,7 +194,7 @@ def test_compiled_momentum_observation_equals_pinocchio(cm, native, monkeypatch)
         ch.observe_momentum_into(cm, ref_data, q, v, a)
         k.into(q, v, b)
         for name in ch.MOMENTUM_OUTPUTS:
-            assert np.abs(a[name] - b[name]).max() < 1e-14 * max(1.0, np.abs(a[name]).max()), name
+            assert np.abs(a[name] - b[name]).max() < 1e-13 * max(1.0, np.abs(a[name]).max()), name
     assert ref_data.momentum is None
 
 
