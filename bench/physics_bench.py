@@ -88,7 +88,7 @@ def bench_adapters(n_steps: int = 2000) -> dict[str, float]:
     runs = {}
     for label, wrench, native, lazy in (("Chaser (mode 1, no contact wrench)", False, True, False),
                                         ("Chaser (mode 1, contact wrench)", True, True, False),
-                                        ("Chaser (mode 1, contact wrench, pinocchio step)", True, False, False),
+                                        ("Chaser (mode 1, contact wrench, pinocchio RK4 step)", True, False, False),
                                         ("Chaser (contact wrench, as in the capture FMU)", True, True, True)):
         a = ChaserAdapter({"mode": 1})
         if not native:
@@ -152,7 +152,7 @@ def bench_adapters(n_steps: int = 2000) -> dict[str, float]:
     print(f"Plant adapters side by side ({n_steps} steps of 1 ms, us per step, adapter.step only):")
     for k, us in results.items():
         print(f"  {k:66s} {us:8.1f} us")
-    print(f"  compiled / Python step: Chaser {results['Chaser (mode 1, contact wrench)'] / results['Chaser (mode 1, contact wrench, pinocchio step)']:.2f}, "
+    print(f"  compiled / Python step: Chaser {results['Chaser (mode 1, contact wrench)'] / results['Chaser (mode 1, contact wrench, pinocchio RK4 step)']:.2f}, "
           f"Target {results['Target'] / results['Target (float RK4)']:.2f}")
     return results
 

@@ -120,12 +120,11 @@ def forward_dynamics(cm: ChaserModel, data: ChaserData, q: np.ndarray, v: np.nda
     M = pin.crba(model, d, q)  # pinocchio 4 returns the full symmetric matrix
     zero = np.zeros(model.nv)
     b = pin.rnea(model, d, q, v, zero) if fext is None else pin.rnea(model, d, q, v, zero, fext)  # C v - J^T f_ext
-    M_ff = M[block]
-    try:
-        np.linalg.cholesky(M_ff)  # M_ff is symmetric positive definite, or the model is broken
-    except np.linalg.LinAlgError:
-        raise np.linalg.LinAlgError("chaser: locked-joint mass matrix not positive definite") from None
-    x = np.linalg.solve(M_ff, tau[free] - b[free])
+    from scipy.linalg.lapack import dposv  # here, not at the top: scipy's import is 0.3 s of every FMU's start
+
+    x, info = dposv(M[block], tau[free] - b[free])[1:]  # Cholesky solve: M_ff is symmetric positive definite
+    if info != 0:
+        raise np.linalg.LinAlgError(f"chaser: locked-joint mass matrix not positive definite (LAPACK info {info})")
     a = np.zeros(model.nv)
     a[free] = x
     return a
