@@ -485,9 +485,10 @@ def rpy_to_rotation(rpy: Sequence[float]) -> np.ndarray:
 
 def pose(R: Any, p: Any) -> np.ndarray:
     """4x4 homogeneous transform from a rotation and a translation."""
-    T = np.eye(4)
+    T = np.zeros((4, 4))  # np.eye(4) costs several times more
     T[:3, :3] = R
     T[:3, 3] = p
+    T[3, 3] = 1.0
     return T
 
 
@@ -499,15 +500,17 @@ def pose_from_xyzrpy(v: Sequence[float]) -> np.ndarray:
 def inverse(T: np.ndarray) -> np.ndarray:
     """Inverse of a rigid 4x4 transform."""
     R = T[:3, :3]
-    out = np.eye(4)
+    out = np.zeros((4, 4))
     out[:3, :3] = R.T
     out[:3, 3] = -R.T @ T[:3, 3]
+    out[3, 3] = 1.0
     return out
 
 
 def translation_z(dz: float) -> np.ndarray:
     """Tz(dz), 4x4."""
-    T = np.eye(4)
+    T = np.zeros((4, 4))
+    T[0, 0] = T[1, 1] = T[2, 2] = T[3, 3] = 1.0
     T[2, 3] = dz
     return T
 

@@ -108,5 +108,11 @@ def as_vec(v) -> Vec:
 
 
 def all_finite(*vectors: Sequence[float]) -> bool:
-    """Every value finite (0 * x is 0 for every finite x, NaN for NaN and inf)."""
-    return sum(0.0 * x for v in vectors for x in v) == 0.0
+    """Every value finite: a sum of finite values minus itself is 0 (NaN for NaN and inf); a sum that overflows
+    is checked value by value."""
+    t = 0.0
+    for v in vectors:
+        t += sum(v)
+    if t - t == 0.0:
+        return True
+    return all(math.isfinite(x) for v in vectors for x in v)

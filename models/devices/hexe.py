@@ -155,28 +155,34 @@ def to_tcp(model: HexEModel, w_S: np.ndarray) -> np.ndarray:
     return np.concatenate((w_S[:3], w_S[3:] - cross(model.p_S_tcp, w_S[:3])))
 
 
-def _tool_load_f(model: HexEModel, mass: float, com_S, R: fl.Rot, vf, af, inertia) -> list[float]:
-    """tool_load on floats (R = R_L_S as rows, vf / af the flange twist and acceleration as float lists)."""
+def _inertia_term_f(R: fl.Rot, vf, af, inertia) -> fl.Vec:
+    """I dw_S + w_S x I w_S of tool_load on floats (the same for the tool and its compensation model)."""
+    w_S, dw_S = fl.rot_t_vec(R, vf[3:6]), fl.rot_t_vec(R, af[3:6])
+    Iw = (inertia[0] * w_S[0], inertia[1] * w_S[1], inertia[2] * w_S[2])
+    g = fl.cross(w_S, Iw)
+    return inertia[0] * dw_S[0] + g[0], inertia[1] * dw_S[1] + g[1], inertia[2] * dw_S[2] + g[2]
+
+
+def _tool_load_f(model: HexEModel, mass: float, com_S, R: fl.Rot, vf, af, term) -> list[float]:
+    """tool_load on floats (R = R_L_S as rows, vf / af the flange twist and acceleration as float lists, term the
+    inertia's _inertia_term_f or None)."""
     w_L, dw_L = vf[3:6], af[3:6]
     r_L = fl.rot_vec(R, (com_S[0], com_S[1], com_S[2] + model.sensor_offset))
     c1, c2 = fl.cross(dw_L, r_L), fl.cross(w_L, fl.cross(w_L, r_L))
     a_com = (af[0] + c1[0] + c2[0], af[1] + c1[1] + c2[1], af[2] + c1[2] + c2[2])
     f_S = fl.rot_t_vec(R, (mass * (0.0 - a_com[0]), mass * (0.0 - a_com[1]), mass * (-model.g - a_com[2])))
     tau = fl.cross(com_S, f_S)
-    if inertia is not None:
-        w_S, dw_S = fl.rot_t_vec(R, w_L), fl.rot_t_vec(R, dw_L)
-        Iw = (inertia[0] * w_S[0], inertia[1] * w_S[1], inertia[2] * w_S[2])
-        g = fl.cross(w_S, Iw)
-        tau = tuple(tau[i] - (inertia[i] * dw_S[i] + g[i]) for i in range(3))
+    if term is not None:
+        tau = (tau[0] - term[0], tau[1] - term[1], tau[2] - term[2])
     return [f_S[0], f_S[1], f_S[2], tau[0], tau[1], tau[2]]
 
 
-def _sensor_load_f(model: HexEModel, wc, R: fl.Rot, vf, af) -> list[float]:
-    """sensor_load on floats."""
+def _sensor_load_f(model: HexEModel, wc, R: fl.Rot, vf, af, term) -> list[float]:
+    """sensor_load on floats (term: _inertia_term_f of the tool)."""
     f_S = fl.rot_t_vec(R, wc[0:3])
     t = fl.rot_t_vec(R, wc[3:6])
     c = fl.cross(model.flt["p_S_tcp"], f_S)
-    tool = _tool_load_f(model, model.tool_mass, model.flt["tool_com_S"], R, vf, af, model.flt["tool_inertia"])
+    tool = _tool_load_f(model, model.tool_mass, model.flt["tool_com_S"], R, vf, af, term)
     own = (f_S[0], f_S[1], f_S[2], t[0] + c[0], t[1] + c[1], t[2] + c[2])
     return [own[i] + tool[i] for i in range(6)]
 
@@ -199,8 +205,9 @@ def advance_hexe(model: HexEModel, s: HexEState, t: float, h: float, wrench_cont
     f = model.flt
     ranges, bias, drift, noise_std = f["ranges"], f["bias"], f["drift_rate"], f["noise_std"]
     alpha = model.alpha
-    true = _sensor_load_f(model, wc, R, vf, af)
-    grav = _tool_load_f(model, model.comp_mass, f["comp_com_S"], R, vf, af, f["tool_inertia"])
+    term = _inertia_term_f(R, vf, af, f["tool_inertia"])  # both loads carry the tool's inertia
+    true = _sensor_load_f(model, wc, R, vf, af, term)
+    grav = _tool_load_f(model, model.comp_mass, f["comp_com_S"], R, vf, af, term)
     y = None if s.y is None else s.y.tolist()
     out = comp = None
     tare_sum, tare_n, tare_offset = None, s.tare_n, None
