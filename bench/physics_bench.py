@@ -20,6 +20,8 @@ def bench_chaser(n_steps: int = 2000) -> dict[str, float]:
     for mode in (ch.FREE_FLOATING, ch.ROTATION_FLOATING):
         q, v = ch.initial_state_from_params(cm)
         locked = ch.locked_dofs(cm, mode)
+        ch.step(cm, data, q, v, 1e-3, ch.generalized_forces(cm, v, mode, tau_arm, tau_rw), None, locked)  # warm-up:
+        # mode 0's first step imports scipy (LAPACK's Cholesky solve), a once-per-process 0.3 s
         t0 = time.perf_counter()
         for _ in range(n_steps):
             tau = ch.generalized_forces(cm, v, mode, tau_arm, tau_rw)
