@@ -79,6 +79,7 @@ def make_slave_class(adapter_cls: type[ModelAdapter]) -> type[Fmi2Slave]:
             # value-reference list -> flat indices (a slice where they are contiguous): the master asks for the same
             # lists every step, and turning a Python list into an index array is most of a get or set
             self._vr_cache: dict[str, dict[tuple, Any]] = {t: {} for t in _DTYPE}
+            self._real_cache, self._real = self._vr_cache["Real"], self._flat["Real"]
             self.default_experiment = DefaultExperiment(start_time=0.0, stop_time=None, step_size=comp.default_step)
             self.adapter: ModelAdapter | None = None
             self.t0 = 0.0
@@ -156,8 +157,15 @@ def make_slave_class(adapter_cls: type[ModelAdapter]) -> type[Fmi2Slave]:
                 self._refresh(groups)
             return self._flat[kind][where].tolist()
 
+        # Real gets and sets, the ones a master makes at every step, without the kind dispatch (same steps as _get)
         def get_real(self, vrs):
-            return self._get("Real", vrs)
+            if self._in_init:
+                self._initialize(quiet=True)
+            hit = self._real_cache.get(tuple(vrs))
+            where, groups = hit if hit is not None else self._lookup("Real", vrs)
+            if groups and self._dirty:
+                self._refresh(groups)
+            return self._real[where].tolist()
 
         def get_integer(self, vrs):
             return self._get("Integer", vrs)
@@ -166,7 +174,8 @@ def make_slave_class(adapter_cls: type[ModelAdapter]) -> type[Fmi2Slave]:
             return self._get("Boolean", vrs)
 
         def set_real(self, vrs, values):
-            self._flat["Real"][self._lookup("Real", vrs)[0]] = values
+            hit = self._real_cache.get(tuple(vrs))
+            self._real[(hit if hit is not None else self._lookup("Real", vrs))[0]] = values
 
         def set_integer(self, vrs, values):
             self._flat["Integer"][self._lookup("Integer", vrs)[0]] = values
