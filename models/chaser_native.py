@@ -1,4 +1,4 @@
-"""The chaser's RK4 step as one generated C function (CasADi, gcc): models.chaser.step's equations without per-stage Python.
+"""The chaser's RK4 step and its observations as generated C (CasADi, gcc): models.chaser's equations without the Python.
 
 `models.chaser.step` spends most of its ~70 us per 1 ms step in Python between pinocchio calls (four ABA stages, three
 chart maps, the TCP Jacobian for the contact wrench). Here the same step is written once in CasADi and generated as
@@ -8,6 +8,11 @@ force on the last arm body (the same generalized force as J_E^T w), and the Munt
 (stage configurations q (+) delta, chart derivative Jlog6(exp6(delta)) v, q_next = q (+) delta). Every number of
 the model (joint placements, inertias, the TCP offset) is an input (`pack_params`): one compiled function serves
 every parameter set of the same topology (free flyer, three wheels RX RY RZ, six RZ arm joints).
+
+The observations (TCP pose and twist, base twist and TCP relative to the base, COM, centroidal momentum, generalized
+Jacobian, kinetic energy) are three more small functions of (q, v) with the same numbers as inputs, what
+models.chaser.observe_*_into report; tests/models/test_chaser_native.py holds them to pinocchio's within 1e-15 to
+1e-13 relative.
 
 Accuracy: the same equations as pinocchio, so the results agree to round-off (tests/models/test_chaser_native.py
 checks 1e-12 relative against models.chaser.step over random states, wrenches and torques). The chart maps use
