@@ -27,7 +27,8 @@ class ControllerAdapter(ModelAdapter):
             {p.name: params[p.name] for p in CONTROLLER.parameters if p.name in params}))
 
     def _measure(self, u: Values) -> Measurements:
-        kw = {n: (bool(u[n][0]) if n == "grasp_detected" else u[n]) for n in _MEAS}
+        kw = {n: (bool(u[n][0]) if n == "grasp_detected" else int(u[n][0]) if n == "lab_fault" else u[n])
+              for n in _MEAS}
         return Measurements(**kw)
 
     def _write(self, cmd, y: Values) -> None:

@@ -18,6 +18,7 @@ ABORT_REASONS = (
     "contact wrench above the F/T sensor limits",
     "controller limits cannot be met (a zero torque, speed or acceleration limit)",
     "grasp lost while holding or stowing the target",
+    "the lab reported a fault (protective stop, workspace violation or F/T overload: see LabMapping.lab_fault)",
 )
 CONTROLLER = Component(
     name="Controller",
@@ -52,6 +53,8 @@ CONTROLLER = Component(
         # from the gripper and the force sensor
         Port("grasp_detected", "input", "Boolean", description="RG2 grasp detected"),
         real("wrench_E", "input", 6, "N, N m", "H", description="measured contact wrench on the gripper, about E"),
+        Port("lab_fault", "input", "Integer", description="HIL: the lab's fault bits (LabMapping.lab_fault); any bit "
+             "aborts to a safe hold. 0 (unconnected) in the simulation-only capture"),
         # commands
         real("tau_arm", "output", 6, "N m", description="arm joint torques"),
         real("tau_rw", "output", 3, "N m", "B", description="wheel motor torques"),

@@ -112,6 +112,9 @@ LAB_MAPPING = Component(
         real("ur10_command_delay", "input", 1, "s", start=0.016,
              description="UR10.command_delay (latency + one RTDE period): the predictor's lead when lead_ur10 < 0",
              source="devices.json ur10 latency_s 8 ms + 8 ms at 125 Hz"),
+        Port("ur5e_protective_stop", "input", "Boolean", description="UR5e.protective_stop (into lab_fault)"),
+        Port("ur10_protective_stop", "input", "Boolean", description="UR10.protective_stop (into lab_fault)"),
+        Port("hexe_overload", "input", "Boolean", description="HexE.overload (into lab_fault)"),
         Port("grasp_detected", "input", "Boolean", description="the lab RG2 holds the mock-up (RG2.grasp_detected): "
              "while it does, the whole measured wrench goes to the simulation (no deadband)"),
         real("wrench_tcp_comp", "input", 6, "N, N m", "E",
@@ -124,6 +127,8 @@ LAB_MAPPING = Component(
              description="0 none, 1 UR5e, 2 UR10, 3 rail: the first of them whose target could not be reproduced "
                          "(no IK solution: previous target held; too fast: rate-limited)"),
         Port("violation_mask", "output", "Integer", description="bits: 1 UR5e, 2 UR10, 4 rail"),
+        Port("lab_fault", "output", "Integer", description="bits: 1 UR5e protective stop, 2 UR10 protective stop, "
+             "4 workspace violation, 8 Hex-E overload: the lab no longer replays the simulation (Controller.lab_fault)"),
         *_pose_out("p_L_B", "quat_L_B", "L", "virtual chaser base B in the lab"),
         *_pose_out("p_L_tcp_cmd", "quat_L_tcp_cmd", "L", "UR5e TCP target in the lab"),
         *_pose_out("p_L_mockup_cmd", "quat_L_mockup_cmd", "L", "mock-up body target in the lab"),

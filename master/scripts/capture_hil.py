@@ -103,6 +103,11 @@ def system() -> System:
     c("rg2.grasp_detected", "lab.grasp_detected")
     c("ur5e.command_delay", "lab.ur5e_command_delay")   # the predictor leads each arm by its own delay
     c("ur10.command_delay", "lab.ur10_command_delay")
+    # a lab device that clamps or stops aborts the capture (the lab no longer replays the simulation)
+    c("ur5e.protective_stop", "lab.ur5e_protective_stop")
+    c("ur10.protective_stop", "lab.ur10_protective_stop")
+    c("hexe.overload", "lab.hexe_overload")
+    c("lab.lab_fault", "controller.lab_fault")
     c("contact.object_width", "rg2.object_width")
     c("contact.wrench_E", "hexe.wrench_contact_L")
     for port in ("quat_L_flange", "v_L_flange", "a_L_flange"):

@@ -159,6 +159,7 @@ class Measurements:
     v_G_H: np.ndarray
     grasp_detected: bool
     wrench_E: np.ndarray   # measured contact wrench on the gripper, about E, H
+    lab_fault: int = 0     # HIL: the lab's fault bits (LabMapping.lab_fault); 0 in the simulation-only capture
 
 
 @dataclass
@@ -273,6 +274,9 @@ class CaptureController:
         F, Tq = _norm(m.wrench_E[0:3]), _norm(m.wrench_E[3:6])
         if F > p.wrench_force_limit or Tq > p.wrench_torque_limit:
             self._enter(ph.ABORT, t, ph.WRENCH_LIMIT)
+            return self._safe(cmd, m)
+        if m.lab_fault:  # a lab device clamped or stopped: the lab no longer replays the simulation
+            self._enter(ph.ABORT, t, ph.LAB_FAULT)
             return self._safe(cmd, m)
         dist = float(_norm(m.p_H_G - (m.p_H_B + R_H_B @ self.shoulder_B)))
         in_reach = p.reach_min <= dist <= p.reach_max

@@ -200,3 +200,18 @@ def test_grasp_lost_while_holding_aborts_with_reason():
     cmd = c.step(0.04, m)
     assert cmd.phase == ph.ABORT and cmd.abort_reason == ph.GRASP_LOST and not cmd.gripper_close
     assert "grasp lost" in ph.ABORT_REASONS[ph.GRASP_LOST]
+
+
+@pytest.mark.parametrize("bit", [1, 2, 4, 8])
+def test_a_lab_fault_aborts_to_a_safe_hold(bit):
+    """HIL: any LabMapping.lab_fault bit (protective stop of either arm, workspace violation, Hex-E overload) ends the
+    capture in abort, reason 'lab reported a fault', with zero wheel torques and the gripper kept as it was."""
+    p = load_controller_params()
+    c = CaptureController(p)
+    m = _measure(p.q_home)
+    assert c.step(0.0, m).phase in (ph.APPROACH, ph.REACH)
+    m.lab_fault = bit
+    cmd = c.step(0.02, m)
+    assert cmd.phase == ph.ABORT and cmd.abort_reason == ph.LAB_FAULT
+    assert np.all(cmd.tau_rw == 0.0) and not cmd.gripper_close
+    assert "lab reported a fault" in ph.ABORT_REASONS[ph.LAB_FAULT]

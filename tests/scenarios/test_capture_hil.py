@@ -91,3 +91,25 @@ def test_8ms_latency_captures_with_the_compensation_and_injects_less_than_withou
     assert abs(on["energy_injected_J"]) < 1e-3 and on["energy_injected_J"] < 0.02 * off["energy_injected_J"]
     assert on["energy_pc_J"] > 0.0 and off["energy_pc_J"] == 0.0
     assert on["cor"] == []  # the fingers close on the bar: no bounce before the grasp
+
+
+@pytest.mark.parametrize("fault,flag", [("hexe.force_range=1.0", "hexe_overload"),          # the untared bias > 1 N
+                                        ("ur10.dq_max[1]=0.005", "protective_stops")])    # slower than the mapping
+def test_a_lab_device_fault_aborts_the_capture_safely(tmp_path, fault, flag):
+    """A device clamps and raises its fault (Hex-E overload, UR10 protective stop on a command too fast for it): the
+    master records it, LabMapping.lab_fault carries it to the Controller, the capture ends in abort with the reason,
+    and the run's results are kept."""
+    script = tmp_path / "hil_short.py"
+    script.write_text("from master.scripts import capture_hil as _c\nfrom master.scripts.capture_hil import *  # noqa"
+                      "\n\n_c.STOP_S = 3.0\n\n\ndef system():\n    return _c.system()\n")
+    out = tmp_path / "run"
+    r = subprocess.run([sys.executable, "-m", "master.cli", "run", str(script), "--out", str(out), "--quiet", "--set",
+                        fault], cwd=ROOT, capture_output=True, text=True, timeout=600,
+                       env={**os.environ, "PYTHONPATH": str(ROOT)})
+    assert r.returncode == 0, r.stdout + r.stderr
+    s = json.loads((out / "summary.json").read_text())
+    assert s["phase_final"] == "abort" and "lab reported a fault" in s["abort_reason"] and s[flag]
+    assert s["stopped_early"] and s["sim_time_s"] < 1.5       # the first controller step after the fault, + 1 s
+    t = pq.read_table(out / "signals.parquet")
+    fault_bits = t.column("lab.lab_fault").to_numpy()
+    assert fault_bits.max() in (2, 8, 10) and np.all(t.column("controller.tau_rw[1]").to_numpy()[-50:] == 0.0)
