@@ -377,7 +377,7 @@ def sim_to_lab(model: LabMappingModel, state: LabMappingState, h: float, p_B_E, 
     T10 = (inverse(model.T_L_U10) @ T_L_F10).tolist()
     k10 = model.ur10
     ref10 = state.q10 if state.started else model.q10_ref
-    q10, _ = nearest_solution(ur_ik(k10, T10, ref10[5]), ref10, k10.q_min, k10.q_max)
+    q10, _ = ur_ik_nearest(k10, T10, ref10, k10.q_min, k10.q_max, q6_singular=ref10[5])  # = nearest_solution(ur_ik)
     if q10 is None:
         violation |= MASK[UR10]
         q10 = list(state.q10) if state.started else list(model.q10_ref)
