@@ -120,52 +120,69 @@ def rail_for_ur5e(lead_s: float, st: CouplingState, s_meas: float, h: float) -> 
 
 # ------------------------------------------------------------------------------------------------- passivity
 
-def increment(X_prev: np.ndarray, X: np.ndarray) -> np.ndarray:
-    """[d, theta] of the fixture seen from the TCP between two T_E_G: theta = log(R R_prev^T), d the displacement of
-    the fixture's material point at E's origin, d = dp - theta x p_mid (first order in the step), E axes."""
-    R_d = X[:3, :3] @ X_prev[:3, :3].T
-    c = max(-1.0, min(1.0, 0.5 * (R_d[0, 0] + R_d[1, 1] + R_d[2, 2] - 1.0)))
-    a = math.acos(c)
-    v = np.array([R_d[2, 1] - R_d[1, 2], R_d[0, 2] - R_d[2, 0], R_d[1, 0] - R_d[0, 1]])
-    th = 0.5 * v * (a / math.sin(a) if a > 1e-9 else 1.0)
-    p_mid = 0.5 * (X[:3, 3] + X_prev[:3, 3])
-    d = X[:3, 3] - X_prev[:3, 3] - np.cross(th, p_mid)
-    return np.concatenate((d, th))
+def _dot(a, b) -> float:
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2] + a[3] * b[3] + a[4] * b[4] + a[5] * b[5]
+
+
+def increment(X_prev, X) -> list:
+    """[d, theta] of the fixture seen from the TCP between two T_E_G (4 x 4, arrays or nested lists): theta =
+    log(R R_prev^T), d the displacement of the fixture's material point at E's origin, d = dp - theta x p_mid (first
+    order in the step), E axes. On floats: it runs twice per mapping call."""
+    if isinstance(X, np.ndarray):
+        X = X.tolist()
+    if isinstance(X_prev, np.ndarray):
+        X_prev = X_prev.tolist()
+    (a00, a01, a02, ax), (a10, a11, a12, ay), (a20, a21, a22, az) = X[0], X[1], X[2]
+    (b00, b01, b02, bx), (b10, b11, b12, by), (b20, b21, b22, bz) = X_prev[0], X_prev[1], X_prev[2]
+    # R_d = R R_prev^T, the entries the log needs
+    r00, r11, r22 = a00 * b00 + a01 * b01 + a02 * b02, a10 * b10 + a11 * b11 + a12 * b12, a20 * b20 + a21 * b21 + a22 * b22
+    r21, r12 = a20 * b10 + a21 * b11 + a22 * b12, a10 * b20 + a11 * b21 + a12 * b22
+    r02, r20 = a00 * b20 + a01 * b21 + a02 * b22, a20 * b00 + a21 * b01 + a22 * b02
+    r10, r01 = a10 * b00 + a11 * b01 + a12 * b02, a00 * b10 + a01 * b11 + a02 * b12
+    a = math.acos(max(-1.0, min(1.0, 0.5 * (r00 + r11 + r22 - 1.0))))
+    k = 0.5 * (a / math.sin(a) if a > 1e-9 else 1.0)
+    tx, ty, tz = k * (r21 - r12), k * (r02 - r20), k * (r10 - r01)
+    mx, my, mz = 0.5 * (ax + bx), 0.5 * (ay + by), 0.5 * (az + bz)
+    return [ax - bx - (ty * mz - tz * my), ay - by - (tz * mx - tx * mz), az - bz - (tx * my - ty * mx), tx, ty, tz]
 
 
 def passivity_step(p: CouplingParams, st: CouplingState, h: float, X_sim: np.ndarray, X_lab: np.ndarray,
                    w_meas: np.ndarray) -> np.ndarray:
     """Update the two ledgers with the interval that just ended and return the wrench to apply to the simulation
     (E axes, [force, torque about E] on the TCP): w_meas plus, with `passivity`, the controller's damping."""
+    wm = [float(x) for x in w_meas]
+    X_lab, X_sim = X_lab.tolist(), X_sim.tolist()
     if st.X_lab_prev is not None:
-        d_lab = increment(np.asarray(st.X_lab_prev), X_lab)
-        w_avg = 0.5 * (w_meas + np.asarray(st.w_meas_prev))  # the sensor's samples at both ends of the interval
-        st.e_lab += float(w_avg @ d_lab)
+        d_lab = increment(st.X_lab_prev, X_lab)
+        wp = st.w_meas_prev  # the sensor's samples at both ends of the interval
+        st.e_lab += 0.5 * (_dot(wm, d_lab) + _dot(wp, d_lab))
     if st.X_sim_prev is not None:
-        d_sim = increment(np.asarray(st.X_sim_prev), X_sim)
+        d_sim = increment(st.X_sim_prev, X_sim)
         held = st.applied[0]
         if held is not None:
-            st.w_sim += float(np.asarray(held) @ d_sim)
-        st.d_sim_prev = d_sim.tolist()
-    st.X_lab_prev, st.X_sim_prev = X_lab.tolist(), X_sim.tolist()
-    st.w_meas_prev = w_meas.tolist()
-    w = w_meas.copy()
+            st.w_sim += _dot(held, d_sim)
+        st.d_sim_prev = d_sim
+    st.X_lab_prev, st.X_sim_prev = X_lab, X_sim
+    st.w_meas_prev = wm
+    w = wm
     if p.passivity and h > 0.0:
         # what the loop will have created once the wrench already on its way (output last call) and this one have
         # acted, each over a repeat of the last increment
-        d = np.asarray(st.d_sim_prev)
-        pending = float(np.asarray(st.applied[1]) @ d) if st.applied[1] is not None else 0.0
+        d = st.d_sim_prev
+        pending = _dot(st.applied[1], d) if st.applied[1] is not None else 0.0
         # the stricter of the two-port bound (no more out than the lab took in) and the one-port one (no net energy
         # out at all): a lab reading that is not passive itself (sensor lag, tool inertia) must not loosen it
-        excess = max(st.e_lab, 0.0) - st.w_sim - pending - float(w_meas @ d)
-        dd = p.pc_damping_max * float(d[:3] @ d[:3]) + p.pc_rot_damping_max * float(d[3:] @ d[3:])
+        excess = max(st.e_lab, 0.0) - st.w_sim - pending - _dot(wm, d)
+        dd = (p.pc_damping_max * (d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
+              + p.pc_rot_damping_max * (d[3] * d[3] + d[4] * d[4] + d[5] * d[5]))
         if excess > 0.0 and dd > 0.0:
             lam = min(1.0, excess / (dd / h))
-            w_pc = np.concatenate((lam * p.pc_damping_max * d[:3], lam * p.pc_rot_damping_max * d[3:])) / h
-            st.e_pc += float(w_pc @ d)
-            w = w + w_pc
-    st.applied = [st.applied[1], w.tolist()]
-    return w
+            cl, cr = lam * p.pc_damping_max / h, lam * p.pc_rot_damping_max / h
+            w_pc = [cl * d[0], cl * d[1], cl * d[2], cr * d[3], cr * d[4], cr * d[5]]
+            st.e_pc += _dot(w_pc, d)
+            w = [a + b for a, b in zip(wm, w_pc)]
+    st.applied = [st.applied[1], w]
+    return np.array(w)
 
 
 def impact_step(st: CouplingState, w_port: np.ndarray, h: float, grasped: bool) -> None:
@@ -173,18 +190,20 @@ def impact_step(st: CouplingState, w_port: np.ndarray, h: float, grasped: bool) 
     the TCP (normal n along it), ends when the force is gone; cor = -v_out / v_in, v the simulated speed of the
     fixture towards the TCP along n (the last increment over h) at both moments. A contact that ends in a grasp, or
     that fades below the deadband while the fixture still closes in, is no impact."""
-    f = np.asarray(w_port[:3], float)
-    nf = float(np.linalg.norm(f))
-    v = np.asarray(st.d_sim_prev[:3]) / h if h > 0.0 else np.zeros(3)
+    fx, fy, fz = (float(x) for x in w_port[:3])
+    nf = math.sqrt(fx * fx + fy * fy + fz * fz)
+    k = 1.0 / h if h > 0.0 else 0.0
+    vx, vy, vz = (k * x for x in st.d_sim_prev[:3])
     if not st.in_impact:
         if nf > 0.0 and not grasped:
-            st.in_impact, st.n = True, (f / nf).tolist()
-            st.v_in = float(v @ f) / nf
+            st.in_impact, st.n = True, [fx / nf, fy / nf, fz / nf]
+            st.v_in = (vx * fx + vy * fy + vz * fz) / nf
     elif grasped:
         st.in_impact = False
     elif nf == 0.0:
         st.in_impact = False
-        v_out = float(v @ np.asarray(st.n))
+        n = st.n
+        v_out = vx * n[0] + vy * n[1] + vz * n[2]
         if st.v_in > 0.0 and v_out <= 0.0:  # a bounce; a contact that fades while still closing is none
             st.cor = -v_out / st.v_in
             st.impacts += 1
