@@ -22,7 +22,8 @@ from models.rigid_body import cross, quaternion_to_rotation
 # y <- y + alpha (raw - y), alpha = 1 - exp(-2 pi cutoff / rate) (cutoff 0: y = raw; y starts at the first raw);
 # reported = y clipped to +-force_range / +-torque_range per axis; overload when a reading or the true load
 # exceeds a range. Compensation: reported - the model weight and inertia of a tool of comp_mass at comp_com_S
-# (from the same measured motion) - the tare offset (the mean of that difference over the first tare_time_s).
+# (from the same measured motion, through the same low-pass as the reading, so that a moving tool's inertia does not
+# come out as a lagging residual) - the tare offset (the mean of that difference over the first tare_time_s).
 # The compensated wrench is also given at the TCP (torque about the TCP), axes S = TCP axes.
 
 DEVICES_FILE = "devices.json"
@@ -96,6 +97,7 @@ class HexEState:
     t0: float
     k_next: int = 0
     y: np.ndarray | None = None          # filtered reading (None before the first sample)
+    g: np.ndarray | None = None          # the compensation's tool load through the same filter (None before)
     out: np.ndarray = None               # reported (saturated) reading
     comp: np.ndarray = None              # compensated
     tare_sum: np.ndarray = None
@@ -107,6 +109,7 @@ class HexEState:
 
     def to_json(self) -> dict:
         return {"t0": self.t0, "k_next": self.k_next, "y": None if self.y is None else self.y.tolist(),
+                "g": None if self.g is None else self.g.tolist(),
                 "out": self.out.tolist(), "comp": self.comp.tolist(), "tare_sum": self.tare_sum.tolist(),
                 "tare_n": self.tare_n, "tare_offset": self.tare_offset.tolist(), "overload": self.overload,
                 "saturated_axes": self.saturated_axes, "rng": rng_state(self.rng)}
@@ -114,6 +117,7 @@ class HexEState:
     def load_json(self, d: dict) -> None:
         self.t0, self.k_next = float(d["t0"]), int(d["k_next"])
         self.y = None if d["y"] is None else np.array(d["y"], float)
+        self.g = None if d.get("g") is None else np.array(d["g"], float)
         self.out, self.comp = np.array(d["out"], float), np.array(d["comp"], float)
         self.tare_sum, self.tare_n = np.array(d["tare_sum"], float), int(d["tare_n"])
         self.tare_offset = np.array(d["tare_offset"], float)
@@ -209,6 +213,7 @@ def advance_hexe(model: HexEModel, s: HexEState, t: float, h: float, wrench_cont
     true = _sensor_load_f(model, wc, R, vf, af, term)
     grav = _tool_load_f(model, model.comp_mass, f["comp_com_S"], R, vf, af, term)
     y = None if s.y is None else s.y.tolist()
+    g = None if s.g is None else s.g.tolist()
     out = comp = None
     tare_sum, tare_n, tare_offset = None, s.tare_n, None
     true_over = any(abs(true[i]) > ranges[i] for i in range(6))
@@ -219,6 +224,7 @@ def advance_hexe(model: HexEModel, s: HexEState, t: float, h: float, wrench_cont
         dtk = tk - s.t0
         raw = [true[i] + bias[i] + drift[i] * dtk + noise_std[i] * n[i] for i in range(6)]
         y = raw if y is None else [y[i] + alpha * (raw[i] - y[i]) for i in range(6)]
+        g = grav if g is None else [g[i] + alpha * (grav[i] - g[i]) for i in range(6)]
         out = [min(max(y[i], -ranges[i]), ranges[i]) for i in range(6)]
         sat = 0
         for i in range(6):
@@ -226,7 +232,7 @@ def advance_hexe(model: HexEModel, s: HexEState, t: float, h: float, wrench_cont
                 sat |= 1 << i
         s.saturated_axes = sat
         s.overload = bool(sat or true_over)
-        diff = [out[i] - grav[i] for i in range(6)]
+        diff = [out[i] - g[i] for i in range(6)]
         if tk - s.t0 < model.tare_time - 1e-12:
             if tare_sum is None:
                 tare_sum = s.tare_sum.tolist()
@@ -238,7 +244,7 @@ def advance_hexe(model: HexEModel, s: HexEState, t: float, h: float, wrench_cont
             if tare_offset is None:
                 tare_offset = s.tare_offset.tolist()
             comp = [diff[i] - tare_offset[i] for i in range(6)]
-    s.y, s.out, s.comp = np.array(y), np.array(out), np.array(comp)
+    s.y, s.g, s.out, s.comp = np.array(y), np.array(g), np.array(out), np.array(comp)
     if tare_sum is not None:
         s.tare_sum, s.tare_n, s.tare_offset = np.array(tare_sum), tare_n, np.array(tare_offset)
 
@@ -262,11 +268,12 @@ def _advance_hexe_reference(model: HexEModel, s: HexEState, t: float, h: float, 
             grav = tool_load(model, model.comp_mass, model.comp_com_S, R, vf, af, model.tool_inertia)
         raw = true + model.bias + model.drift_rate * (tk - s.t0) + model.noise_std * s.rng.standard_normal(6)
         s.y = raw if s.y is None else s.y + model.alpha * (raw - s.y)
+        s.g = grav if s.g is None else s.g + model.alpha * (grav - s.g)
         over = np.abs(s.y) > model.ranges
         s.out = np.clip(s.y, -model.ranges, model.ranges)
         s.saturated_axes = int(sum(1 << i for i in range(6) if over[i]))
         s.overload = bool(over.any() or np.any(np.abs(true) > model.ranges))
-        diff = s.out - grav
+        diff = s.out - s.g
         if tk - s.t0 < model.tare_time - 1e-12:
             s.tare_sum = s.tare_sum + diff
             s.tare_n += 1

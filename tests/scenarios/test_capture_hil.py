@@ -37,6 +37,11 @@ def test_lab_follows_the_simulation_through_the_reach(tmp_path):
     assert np.degrees(t.column("lab.rel_rot_error").to_numpy()[1:].max()) < 1.5
     # the controller tracked the fixture pose the lab measured, and nothing touched yet
     assert t.column("contact.peak_force").to_numpy()[-1] == 0.0
+    # and no sensor noise reached the free-floating target: it still tumbles at its initial 3 deg/s
+    for i in range(1, 7):
+        assert np.all(t.column(f"lab.wrench_E_meas[{i}]").to_numpy() == 0.0)
+    w = np.stack([t.column(f"target.w_T[{i}]").to_numpy() for i in (1, 2, 3)], axis=1)
+    assert np.abs(np.linalg.norm(w, axis=1) - 0.05236).max() < 1e-6
 
 
 # latency per arm (s); the predictor's leads follow through the arms' command_delay outputs

@@ -153,3 +153,20 @@ def test_bad_parameters_are_refused(params, name):
     with pytest.raises(InvalidParameter) as e:
         make_hexe(params)
     assert e.value.parameter == name
+
+
+def test_filtered_compensation_leaves_no_residual_when_the_tool_accelerates():
+    """With the 100 Hz low-pass on, the tool load changes step-wise (the flange turns and accelerates): the reading
+    lags it through the filter, and so does the compensation's model load, so the compensated wrench stays zero
+    (no noise, bias or drift) instead of showing the tool's inertia change for a few samples."""
+    m = make_hexe({**QUIET, "cutoff_hz": 100.0})
+    s = initial_state(m)
+    comp = []
+    for R, v, a in ((rpy_to_rotation([0.0, 0.0, 0.0]), Z6, Z6),
+                    (rpy_to_rotation([0.3, -0.4, 0.2]), np.array([0.1, 0.0, 0.05, 0.0, 0.6, 1.0]),
+                     np.array([3.0, -2.0, 1.0, 8.0, -4.0, 2.0]))):
+        o, s = _sample(m, Z6, quat=rotation_to_quaternion(R), v=v, a=a, n=10, t0=0.002 * len(comp), s=s)
+        comp += [x["wrench_S_comp"] for x in o]
+        reading = o[0]["wrench_S"]
+    assert np.abs(np.array(comp)).max() < 1e-12
+    assert np.linalg.norm(reading[:3]) > 2.0  # the reading itself moved by the tool's weight and inertia
