@@ -74,11 +74,11 @@ def bench_adapters(n_steps: int = 2000) -> dict[str, float]:
 
     One process, one loop: each iteration steps every adapter once (1 ms macro step, as the capture's master does),
     so all of them see the same machine load and caches. Chaser and Contact run with and without a contact wrench
-    (Contact: bar far away, and held in the grasp coupling). Chaser and Target run with their compiled steps
-    (models.native) and, beside them, with the Python forms (pinocchio RK4, float RK4): the ratio is the compiled
-    step's gain. "as in the capture FMU" is the Chaser the way the FMU shell drives it: step, then its TCP outputs
-    (read at 1 kHz), the other output groups every 10th step (read at the recorder's 100 Hz). No FMI calls: add the
-    master and pythonfmu per FMU.
+    (Contact: bar far away, and held in the grasp coupling). Chaser, Target and Contact run with their compiled steps
+    (models.native, models.contact_native) and, beside them, with the Python forms (pinocchio RK4, float RK4, the
+    contact's float form): the ratio is the compiled step's gain. "as in the capture FMU" is the Chaser the way the
+    FMU shell drives it: step, then its TCP outputs (read at 1 kHz), the other output groups every 10th step (read at
+    the recorder's 100 Hz). No FMI calls: add the master and pythonfmu per FMU.
     """
     import os
 
@@ -122,9 +122,13 @@ def bench_adapters(n_steps: int = 2000) -> dict[str, float]:
         else:
             os.environ["HILS_NATIVE"] = old
         runs[label] = (a, u, y, None, None)
-    for label, r, grasped in (("Contact (bar far)", (0.0, 0.0, -0.3), False),
-                              ("Contact (grasp coupling)", (0.0, 0.0, -0.02), True)):
+    for label, r, grasped, native in (("Contact (bar far)", (0.0, 0.0, -0.3), False, True),
+                                      ("Contact (grasp coupling)", (0.0, 0.0, -0.02), True, True),
+                                      ("Contact (bar far, float form)", (0.0, 0.0, -0.3), False, False),
+                                      ("Contact (grasp coupling, float form)", (0.0, 0.0, -0.02), True, False)):
         a = ContactAdapter({})
+        if not native:
+            a.native = None  # the Python float form (models.contact) instead of models.contact_native
         u, y = _ports(a.component, "input"), _ports(a.component, "output")
         runs[label] = (a, u, y, (lambda u, k, r=r, g=grasped: _contact_inputs(u, r, g, k)), None)
     a = RG2Adapter({})
@@ -155,7 +159,8 @@ def bench_adapters(n_steps: int = 2000) -> dict[str, float]:
     for k, us in results.items():
         print(f"  {k:66s} {us:8.1f} us")
     print(f"  compiled / Python step: Chaser {results['Chaser (mode 1, contact wrench)'] / results['Chaser (mode 1, contact wrench, pinocchio RK4 step)']:.2f}, "
-          f"Target {results['Target'] / results['Target (float RK4)']:.2f}")
+          f"Target {results['Target'] / results['Target (float RK4)']:.2f}, "
+          f"Contact {results['Contact (grasp coupling)'] / results['Contact (grasp coupling, float form)']:.2f}")
     return results
 
 

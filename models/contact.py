@@ -217,7 +217,8 @@ def port_work_step(ledger: PortLedger, x: ContactInputs, applied_wrench_G: np.nd
 # ------------------------------------------------------------------------------------------------------ float form
 # The FMU's 1 kHz step on plain floats (several times faster than the same equations on 3-vectors): inputs straight
 # from the ports, rotation matrices as row-major 9-tuples. The functions above are the reference form; the tests
-# check that the two agree step by step (penalty, grasp, slip, release).
+# check that the two agree step by step (penalty, grasp, slip, release). models.contact_native runs this float form as
+# compiled C (the FMU's step where gcc is there); this one stays its reference and fallback.
 
 
 class RelativeMotion(NamedTuple):
