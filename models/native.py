@@ -143,4 +143,12 @@ def compile_all(dest_dir: Path | None = None) -> list[Path]:
         lib = library_path(name, mod.__file__) or compile_library(name, mod.__file__, getattr(mod, builder), dest_dir)
         if lib is not None:
             out.append(lib)
+    from models import contact_native  # hand-written C, its own compile (same cache, same _native/ lookup)
+
+    try:
+        lib = contact_native.library_path() or contact_native.compile_library(dest_dir)
+    except (OSError, subprocess.CalledProcessError):
+        lib = None
+    if lib is not None:
+        out.append(lib)
     return out
