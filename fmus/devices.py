@@ -25,7 +25,7 @@ from models.devices import sunlamp as sunlamp_model
 from models.devices import ur_arm as arm_model
 from models.devices import zed as zed_model
 from models.devices.servo import StreamedServoState
-from models.hybrid import LabMappingState, lab_to_sim, make_lab_mapping, sim_to_lab
+from models.hybrid import LabMappingState, lab_fault, lab_to_sim, make_lab_mapping, sim_to_lab
 from models.rigid_body import rotation_to_quaternion
 
 
@@ -236,8 +236,8 @@ class LabMappingAdapter(ModelAdapter):
         y["q_ur10_cmd"][:] = r.q_ur10_cmd
         y["workspace_violation"][0] = r.workspace_violation
         y["violation_mask"][0] = r.violation_mask
-        y["lab_fault"][0] = (int(bool(u["ur5e_protective_stop"][0])) | 2 * int(bool(u["ur10_protective_stop"][0]))
-                             | 4 * int(r.workspace_violation != 0) | 8 * int(bool(u["hexe_overload"][0])))
+        y["lab_fault"][0] = lab_fault(bool(u["ur5e_protective_stop"][0]), bool(u["ur10_protective_stop"][0]),
+                                      r.workspace_violation, bool(u["hexe_overload"][0]))
         for p, q, T in (("p_L_B", "quat_L_B", r.T_L_B), ("p_L_tcp_cmd", "quat_L_tcp_cmd", r.T_L_E),
                         ("p_L_mockup_cmd", "quat_L_mockup_cmd", r.T_L_T)):
             y[p][:] = T[:3, 3]

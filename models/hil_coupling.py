@@ -39,9 +39,6 @@ from models.params import InvalidParameter
 # c_lin <= pc_damping_max, c_rot <= pc_rot_damping_max (what an explicit 1 kHz step of the light target bears).
 # The wrench pair stays internal (equal and opposite about E), so momentum is untouched.
 
-PARAMS = ("predictor", "lead_ur5e", "lead_ur10", "passivity", "pc_damping_max", "pc_rot_damping_max")
-
-
 @dataclass(frozen=True)
 class CouplingParams:
     predictor: bool

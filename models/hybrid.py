@@ -11,7 +11,7 @@ from models.hil_coupling import (CouplingParams, CouplingState, impact_step, lea
                                  passivity_step, rail_for_ur5e)
 from models.params import InvalidParameter, load_parameter_set, positive, real_vector, unit_quaternion, values
 from models.rigid_body import cross, quaternion_to_rotation, rotation_to_quaternion
-from models.target import load_fixtures
+from models.target import fixture_by_id, load_fixtures
 from models.ur_ik import (URKinematics, inverse, nearest_solution, pose, pose_from_xyzrpy, rpy_to_rotation,
                           translation_z, unwrap_near, ur_fk, ur_ik, ur_ik_nearest, ur_kinematics, wrist_point_xy)
 
@@ -52,6 +52,14 @@ ARM_FIELDS = ("d", "a", "alpha", "q_min", "q_max", "dq_max", "ddq_max")
 NONE, UR5E, UR10, RAIL = 0, 1, 2, 3
 UNIT_WEIGHTS = (1.0,) * 6  # nearest branch by the plain squared joint distance
 MASK = {UR5E: 1, UR10: 2, RAIL: 4}
+# lab_fault bits (interfaces/lab_mapping.py): the lab no longer replays the simulation
+FAULT_UR5E_STOP, FAULT_UR10_STOP, FAULT_WORKSPACE, FAULT_OVERLOAD = 1, 2, 4, 8
+
+
+def lab_fault(ur5e_stop: bool, ur10_stop: bool, workspace_violation: int, overload: bool) -> int:
+    """The lab_fault bits of one mapping call: protective stops, a workspace violation, the F/T overload."""
+    return ((FAULT_UR5E_STOP if ur5e_stop else 0) | (FAULT_UR10_STOP if ur10_stop else 0)
+            | (FAULT_WORKSPACE if workspace_violation else 0) | (FAULT_OVERLOAD if overload else 0))
 
 
 @dataclass(frozen=True, eq=False)
@@ -130,14 +138,7 @@ def make_lab_mapping(params: Mapping[str, Any] | None = None) -> LabMappingModel
     p.update(params or {})
     k5 = ur_kinematics("ur5e", *(p[f"ur5e_{k}"] for k in ARM_FIELDS), prefix="ur5e_")
     k10 = ur_kinematics("ur10", *(p[f"ur10_{k}"] for k in ARM_FIELDS), prefix="ur10_")
-    fixtures = load_fixtures(load_parameter_set(TARGET_FILE))
-    try:
-        fid = int(np.asarray(p["fixture"]).reshape(-1)[0])
-    except (TypeError, ValueError) as e:
-        raise InvalidParameter("fixture", f"not an integer: {p['fixture']!r}") from e
-    if fid not in fixtures:
-        raise InvalidParameter("fixture", f"no grasp fixture {fid}; known: {sorted(fixtures)}")
-    fx = fixtures[fid]
+    fx = fixture_by_id(load_fixtures(load_parameter_set(TARGET_FILE)), p["fixture"])
     margin = float(p["rail_margin"])
     L = positive("rail_length", p["rail_length"])
     if not 0.0 <= margin < L / 2:

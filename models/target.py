@@ -80,6 +80,17 @@ def load_fixtures(parameter_set: Mapping[str, Any]) -> dict[int, GraspFixture]:
     return out
 
 
+def fixture_by_id(fixtures: Mapping[int, GraspFixture], value: Any) -> GraspFixture:
+    """The fixture a `fixture` parameter names (an integer id), or InvalidParameter naming the known ids."""
+    try:
+        fid = int(np.asarray(value).reshape(-1)[0])
+    except (TypeError, ValueError) as e:
+        raise InvalidParameter("fixture", f"not an integer: {value!r}") from e
+    if fid not in fixtures:
+        raise InvalidParameter("fixture", f"no grasp fixture {fid}; known: {sorted(fixtures)}")
+    return fixtures[fid]
+
+
 def default_target_parameters() -> dict[str, Any]:
     """Parameter name -> default value, from models/data/target_3u.json."""
     return values(load_parameter_set(PARAMETER_FILE))
@@ -90,13 +101,7 @@ def make_target(params: Mapping[str, Any] | None = None) -> TargetModel:
     pset = load_parameter_set(PARAMETER_FILE)
     p = values(pset)
     p.update(params or {})
-    fixtures = load_fixtures(pset)
-    try:
-        fid = int(np.asarray(p["fixture"]).reshape(-1)[0])
-    except (TypeError, ValueError) as e:
-        raise InvalidParameter("fixture", f"not an integer: {p['fixture']!r}") from e
-    if fid not in fixtures:
-        raise InvalidParameter("fixture", f"no grasp fixture {fid}; known: {sorted(fixtures)}")
+    fx = fixture_by_id(load_fixtures(pset), p["fixture"])
     return TargetModel(
         mass=positive("mass", p["mass"]),
         I_T=check_principal_inertia("I_T", p["I_T"]),
@@ -104,7 +109,7 @@ def make_target(params: Mapping[str, Any] | None = None) -> TargetModel:
         quat0_H_T=unit_quaternion("quat0_H_T", p["quat0_H_T"]),
         p0_H_T=real_vector("p0_H_T", p["p0_H_T"], 3),
         v0_H_T=real_vector("v0_H_T", p["v0_H_T"], 3),
-        fixture=fixtures[fid],
+        fixture=fx,
         dt_internal=positive("dt_internal", p["dt_internal"]),
     )
 

@@ -426,6 +426,19 @@ def _fault(p: StreamedServoParams, s: StreamedServoState, f: int) -> None:
         s.fifo = []
 
 
+def _next_event(s: StreamedServoState, tau: float, t_end: float, dti: float, tk: float) -> float:
+    """End of the sub-step from tau: the first of t_end, the longest sub-step, the next tick, the next due command
+    and the end of the reference ramp (a full sub-step when they all coincide with tau)."""
+    nxt = min(t_end, tau + dti, tk)
+    if s.fifo:
+        nxt = min(nxt, s.fifo[0][0])
+    if s.t_hold > tau + EPS_T:
+        nxt = min(nxt, s.t_hold)
+    if nxt <= tau + EPS_T:
+        nxt = min(t_end, tau + dti)
+    return nxt
+
+
 def advance_streamed_servo(p: StreamedServoParams, s: StreamedServoState, t: float, h: float, cmd,
                            unlock: bool = False) -> None:
     """Advance from t to t + h with the command input `cmd` held; faults of this advance in s.step_fault."""
@@ -459,25 +472,13 @@ def advance_streamed_servo(p: StreamedServoParams, s: StreamedServoState, t: flo
                     _fault(p, s, f)
         if tau >= t_end - EPS_T:
             break
-        nxt = min(t_end, tau + dti, tk)
-        if s.fifo:
-            nxt = min(nxt, s.fifo[0][0])
-        if s.t_hold > tau + EPS_T:
-            nxt = min(nxt, s.t_hold)
-        if nxt <= tau + EPS_T:
-            nxt = min(t_end, tau + dti)
+        nxt = _next_event(s, tau, t_end, dti, tk)
         if MERGE and not s.stopped:
             last = _merge_run(p, s, tau, nxt, t_end, tk)
             if last is not None:
                 _integrate_linear(p, s, tau, last)
                 tau = last
-                nxt = min(t_end, tau + dti, tk)
-                if s.fifo:
-                    nxt = min(nxt, s.fifo[0][0])
-                if s.t_hold > tau + EPS_T:
-                    nxt = min(nxt, s.t_hold)
-                if nxt <= tau + EPS_T:
-                    nxt = min(t_end, tau + dti)
+                nxt = _next_event(s, tau, t_end, dti, tk)
         f = _integrate(p, s, tau, nxt)
         if f:
             _fault(p, s, f)

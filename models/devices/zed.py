@@ -181,6 +181,11 @@ def advance_zed(model: ZEDModel, s: ZEDState, t: float, h: float, p_L_T, quat_L_
             p_est = p_np + model.pos_noise * n[0:3]
             R_est = rotation_exp(model.rot_noise * n[3:6]) @ R_np
             s.fifo.append([tk + model.latency, tk, p_est.tolist(), rotation_to_quaternion(R_est).tolist()])
+    _release_due(s, t_end)
+
+
+def _release_due(s: ZEDState, t_end: float) -> None:
+    """The pose estimates whose latency has passed by t_end become the output, oldest first."""
     while s.fifo and s.fifo[0][0] <= t_end + 1e-9:
         _, tk, pe, qe = s.fifo.pop(0)
         s.p_est, s.quat_est = np.array(pe, float), np.array(qe, float)
@@ -218,11 +223,7 @@ def _advance_zed_reference(model: ZEDModel, s: ZEDState, t: float, h: float, p_L
         p_est = p + model.pos_noise * n[0:3]
         R_est = rotation_exp(model.rot_noise * n[3:6]) @ R
         s.fifo.append([tk + model.latency, tk, p_est.tolist(), rotation_to_quaternion(R_est).tolist()])
-    while s.fifo and s.fifo[0][0] <= t_end + 1e-9:
-        _, tk, pe, qe = s.fifo.pop(0)
-        s.p_est, s.quat_est = np.array(pe, float), np.array(qe, float)
-        s.pose_valid = True
-        s.t_capture = float(tk)
+    _release_due(s, t_end)
 
 
 def zed_values(model: ZEDModel, s: ZEDState, t: float) -> list[tuple[str, Any]]:
